@@ -1,0 +1,540 @@
+//! The rayon CPU backend. It runs the same algorithm as the CUDA backend, stage by stage
+//! (cell hash, sort by cell, cell start/end, density, forces, kick-drift-kick), so the two can be
+//! compared step by step. Generic over the dimension `D`.
+//!
+//! Walls are ghost (mirror) particles generated on the fly: when particle i lies within 2h of a
+//! wall, each neighbour j is also seen through that wall (and through the corner/edge where i is
+//! near two or three walls), at the mirrored position with the same density and pressure and the
+//! no-slip velocity 2 u_wall - v_j. Since |x_i - x_j| <= |x_i - x_j'| for a mirror image j' of a
+//! particle on the same side, every image within 2h of i belongs to a neighbour j found in the
+//! 3^D cells around i, so this is exactly the set of ghosts regenerated every step from the fluid
+//! particles within 2h of a wall, without storing them.
+
+use super::{Backend, BackendInfo, Counters, Diagnostics, Snapshot, Stepping};
+use crate::params::Params;
+use crate::physics::{eos, kernel, timestep};
+use crate::setup::ParticleSet;
+use anyhow::{bail, Result};
+use rayon::prelude::*;
+use std::time::Instant;
+
+pub fn create(params: &Params, set: &ParticleSet, stepping: Stepping) -> Result<Box<dyn Backend>> {
+    match params.dim {
+        2 => Ok(Box::new(Cpu::<2>::new(params, set, stepping)?)),
+        3 => Ok(Box::new(Cpu::<3>::new(params, set, stepping)?)),
+        d => bail!("dimension {d} is not supported (2 or 3)"),
+    }
+}
+
+/// Host-side CPU name for reports.
+pub fn cpu_name() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    format!("{model}, {} rayon threads", rayon::current_num_threads())
+}
+
+/// Everything the neighbour loop reads: positions and the cell ranges.
+struct View<'a, const D: usize> {
+    p: &'a Params,
+    x: &'a [[f32; D]],
+    /// CSR offsets: the particles of cell c are `start[c]..start[c + 1]`.
+    start: &'a [u32],
+}
+
+/// Is mask `s` a valid set of walls to mirror through (never both walls of one axis)?
+#[inline(always)]
+fn valid_mirror(s: u32) -> bool {
+    s & (s >> 1) & 0b01_0101 == 0
+}
+
+#[inline(always)]
+fn cell_coord<const D: usize>(p: &Params, x: &[f32; D]) -> [i32; D] {
+    let mut c = [0i32; D];
+    for k in 0..D {
+        let v = ((x[k] - p.box_lo[k]) * p.inv_cell).floor() as i32;
+        c[k] = v.clamp(0, p.ncell[k] as i32 - 1);
+    }
+    c
+}
+
+#[inline(always)]
+fn cell_hash<const D: usize>(p: &Params, c: &[i32; D]) -> u32 {
+    let mut h = 0u32;
+    for k in (0..D).rev() {
+        h = h * p.ncell[k] + c[k] as u32;
+    }
+    h
+}
+
+/// Walls within one support radius of `x`.
+#[inline(always)]
+fn near_walls<const D: usize>(p: &Params, x: &[f32; D]) -> u32 {
+    let mut m = 0u32;
+    for k in 0..D {
+        if x[k] - p.box_lo[k] < p.support {
+            m |= 1 << (2 * k);
+        }
+        if p.box_hi[k] - x[k] < p.support {
+            m |= 1 << (2 * k + 1);
+        }
+    }
+    m & p.walls
+}
+
+#[inline(always)]
+fn mirror<const D: usize>(p: &Params, x: &[f32; D], s: u32) -> [f32; D] {
+    let mut y = *x;
+    for k in 0..D {
+        if s & (1 << (2 * k)) != 0 {
+            y[k] = 2.0 * p.box_lo[k] - x[k];
+        } else if s & (1 << (2 * k + 1)) != 0 {
+            y[k] = 2.0 * p.box_hi[k] - x[k];
+        }
+    }
+    y
+}
+
+/// 2 * (mean velocity of the walls in mask `s`): ghost velocity = this - v_j.
+fn twice_wall_velocity<const D: usize>(p: &Params, s: u32) -> [f32; D] {
+    let mut u = [0.0f32; D];
+    let cnt = s.count_ones();
+    if cnt == 0 {
+        return u;
+    }
+    for b in 0..6 {
+        if s & (1 << b) != 0 {
+            for (k, uk) in u.iter_mut().enumerate() {
+                *uk += p.wall_vel[b][k];
+            }
+        }
+    }
+    for uk in u.iter_mut() {
+        *uk *= 2.0 / cnt as f32;
+    }
+    u
+}
+
+impl<const D: usize> View<'_, D> {
+    /// Call `f(j, r_ij, r^2, mirror_mask)` for every real neighbour and every ghost image of a
+    /// neighbour within the support of particle i (i itself and its own images included).
+    ///
+    /// Cells along x are contiguous in the sorted order, so each row of up to three cells is one
+    /// index range `start[first]..start[last + 1]` (3 ranges in 2D, 9 in 3D).
+    #[inline(always)]
+    fn visit(&self, i: usize, mut f: impl FnMut(usize, [f32; D], f32, u32)) {
+        let p = self.p;
+        let xi = self.x[i];
+        let near = near_walls(p, &xi);
+        let c = cell_coord(p, &xi);
+        let s2 = p.support * p.support;
+        let nrow = 3usize.pow(D as u32 - 1);
+        let x_lo = (c[0] - 1).max(0);
+        let x_hi = (c[0] + 1).min(p.ncell[0] as i32 - 1);
+        for o in 0..nrow {
+            let mut nc = c;
+            let mut rem = o;
+            let mut inside = true;
+            for k in 1..D {
+                nc[k] += (rem % 3) as i32 - 1;
+                rem /= 3;
+                if nc[k] < 0 || nc[k] >= p.ncell[k] as i32 {
+                    inside = false;
+                }
+            }
+            if !inside {
+                continue;
+            }
+            nc[0] = x_lo;
+            let h0 = cell_hash(p, &nc) as usize;
+            let h1 = h0 + (x_hi - x_lo) as usize;
+            for j in self.start[h0] as usize..self.start[h1 + 1] as usize {
+                let xj = self.x[j];
+                let mut r = [0.0f32; D];
+                let mut r2 = 0.0f32;
+                for k in 0..D {
+                    r[k] = xi[k] - xj[k];
+                    r2 += r[k] * r[k];
+                }
+                if r2 < s2 {
+                    f(j, r, r2, 0);
+                    if near != 0 {
+                        // iterate the non-empty subsets of the near walls
+                        let mut s = near;
+                        while s != 0 {
+                            if valid_mirror(s) {
+                                let y = mirror(p, &xj, s);
+                                let mut ri = [0.0f32; D];
+                                let mut ri2 = 0.0f32;
+                                for k in 0..D {
+                                    ri[k] = xi[k] - y[k];
+                                    ri2 += ri[k] * ri[k];
+                                }
+                                if ri2 < s2 {
+                                    f(j, ri, ri2, s);
+                                }
+                            }
+                            s = (s - 1) & near;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Raw pointer that may be shared between rayon tasks writing disjoint elements.
+#[derive(Clone, Copy)]
+struct SharedMut<T>(*mut T);
+unsafe impl<T> Send for SharedMut<T> {}
+unsafe impl<T> Sync for SharedMut<T> {}
+impl<T> SharedMut<T> {
+    /// # Safety
+    /// Callers write disjoint elements only.
+    #[inline(always)]
+    unsafe fn write(&self, i: usize, v: T) {
+        unsafe { *self.0.add(i) = v }
+    }
+}
+
+pub struct Cpu<const D: usize> {
+    p: Params,
+    st: Stepping,
+    x: Vec<[f32; D]>,
+    v: Vec<[f32; D]>,
+    a: Vec<[f32; D]>,
+    sigma: Vec<f32>,
+    pres: Vec<f32>,
+    id: Vec<u32>,
+    keys: Vec<u64>,
+    hash: Vec<u32>,
+    x_tmp: Vec<[f32; D]>,
+    v_tmp: Vec<[f32; D]>,
+    id_tmp: Vec<u32>,
+    /// CSR cell offsets, ncell + 1 entries.
+    cell_start: Vec<u32>,
+    /// 2 * mean wall velocity per mirror mask.
+    img_vel: Vec<[f32; D]>,
+    t: f64,
+    step: u64,
+    dt_next: f64,
+    dt_last: f64,
+    crossings: u64,
+    counters: Counters,
+}
+
+impl<const D: usize> Cpu<D> {
+    pub fn new(params: &Params, set: &ParticleSet, st: Stepping) -> Result<Self> {
+        if set.dim != D {
+            bail!("particle set is {}D but the backend is {D}D", set.dim);
+        }
+        let n = set.len();
+        let mut x = vec![[0.0f32; D]; n];
+        let mut v = vec![[0.0f32; D]; n];
+        for i in 0..n {
+            x[i].copy_from_slice(&set.pos[i * D..(i + 1) * D]);
+            v[i].copy_from_slice(&set.vel[i * D..(i + 1) * D]);
+        }
+        let nc = params.ncell_total as usize;
+        let img_vel = (0..64).map(|s| twice_wall_velocity::<D>(params, s)).collect();
+        let mut me = Cpu {
+            p: *params,
+            st,
+            x,
+            v,
+            a: vec![[0.0; D]; n],
+            sigma: vec![0.0; n],
+            pres: vec![0.0; n],
+            id: (0..n as u32).collect(),
+            keys: vec![0; n],
+            hash: vec![0; n],
+            x_tmp: vec![[0.0; D]; n],
+            v_tmp: vec![[0.0; D]; n],
+            id_tmp: vec![0; n],
+            cell_start: vec![0; nc + 1],
+            img_vel,
+            t: 0.0,
+            step: 0,
+            dt_next: 0.0,
+            dt_last: 0.0,
+            crossings: 0,
+            counters: Counters::default(),
+        };
+        me.evaluate();
+        me.dt_next = me.next_dt();
+        Ok(me)
+    }
+
+    /// Sort, cell ranges, density and forces at the current positions and velocities.
+    fn evaluate(&mut self) {
+        self.sort();
+        self.cell_ranges();
+        self.density();
+        self.forces();
+    }
+
+    fn sort(&mut self) {
+        let t0 = Instant::now();
+        let p = &self.p;
+        let x = &self.x;
+        self.keys.par_iter_mut().enumerate().with_min_len(4096).for_each(|(i, k)| {
+            let h = cell_hash(p, &cell_coord(p, &x[i]));
+            *k = ((h as u64) << 32) | i as u64;
+        });
+        self.keys.par_sort_unstable();
+        let keys = &self.keys;
+        let (v, id) = (&self.v, &self.id);
+        (&mut self.x_tmp, &mut self.v_tmp, &mut self.id_tmp, &mut self.hash)
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, (xt, vt, it, ht))| {
+                let j = keys[k] as u32 as usize;
+                *xt = x[j];
+                *vt = v[j];
+                *it = id[j];
+                *ht = (keys[k] >> 32) as u32;
+            });
+        std::mem::swap(&mut self.x, &mut self.x_tmp);
+        std::mem::swap(&mut self.v, &mut self.v_tmp);
+        std::mem::swap(&mut self.id, &mut self.id_tmp);
+        self.counters.sort += t0.elapsed();
+    }
+
+    /// CSR cell offsets from the sorted hashes: particle k writes `start[c] = k` for every cell c
+    /// in (hash[k-1], hash[k]], so empty cells get offsets too and no clearing pass is needed.
+    fn cell_ranges(&mut self) {
+        let t0 = Instant::now();
+        let n = self.hash.len();
+        let ncell = self.p.ncell_total;
+        let hash = &self.hash;
+        let start = SharedMut(self.cell_start.as_mut_ptr());
+        (0..n + 1).into_par_iter().with_min_len(8192).for_each(move |k| {
+            let prev = if k == 0 { 0 } else { hash[k - 1] + 1 };
+            let cur = if k == n { ncell } else { hash[k] };
+            // SAFETY: the intervals (hash[k-1], hash[k]] of different k are disjoint, so every
+            // element of `start` is written by exactly one task.
+            for c in prev..=cur {
+                unsafe { start.write(c as usize, k as u32) };
+            }
+        });
+        self.counters.cell_ranges += t0.elapsed();
+    }
+
+    fn density(&mut self) {
+        let t0 = Instant::now();
+        let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
+        let p = &self.p;
+        let inv_h = 1.0 / p.h;
+        (&mut self.sigma, &mut self.pres).into_par_iter().enumerate().with_min_len(256).for_each(|(i, (s, pr))| {
+            let mut sum = 0.0f32;
+            view.visit(i, |_, _, r2, _| sum += kernel::w(r2, inv_h, p.w_norm));
+            *s = sum;
+            *pr = eos::pressure(p.mass[0] * sum, p.rho0[0], p.eos_b[0], p.gamma, p.p_background);
+        });
+        self.counters.density += t0.elapsed();
+    }
+
+    fn forces(&mut self) {
+        let t0 = Instant::now();
+        let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
+        let p = &self.p;
+        let (sigma, pres, v, img_vel) = (&self.sigma, &self.pres, &self.v, &self.img_vel);
+        let inv_h = 1.0 / p.h;
+        let mu = p.mu[0];
+        let inv_m = 1.0 / p.mass[0];
+        self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
+            let si = sigma[i];
+            let inv_si2 = 1.0 / (si * si);
+            let pi_s = pres[i] * inv_si2;
+            let vi = v[i];
+            let mut acc = [0.0f32; D];
+            view.visit(i, |j, r, r2, s| {
+                let f = kernel::grad_factor(r2, inv_h, p.gfac);
+                let sj = sigma[j];
+                let inv_sj2 = 1.0 / (sj * sj);
+                let pres_term = -(pi_s + pres[j] * inv_sj2) * f;
+                let visc = mu * (inv_si2 + inv_sj2) * f * r2 / (r2 + p.eta2);
+                let vj = v[j];
+                for k in 0..D {
+                    let vjk = if s == 0 { vj[k] } else { img_vel[s as usize][k] - vj[k] };
+                    acc[k] += pres_term * r[k] + visc * (vi[k] - vjk);
+                }
+            });
+            for k in 0..D {
+                ai[k] = acc[k] * inv_m + p.gravity[k];
+            }
+        });
+        self.counters.forces += t0.elapsed();
+    }
+
+    /// v += dt/2 a; x += dt v, reflecting particles that crossed a wall. Returns crossings.
+    fn kick_drift(&mut self, dt: f32) -> u64 {
+        let t0 = Instant::now();
+        let p = &self.p;
+        let a = &self.a;
+        let crossed: u64 = (&mut self.x, &mut self.v)
+            .into_par_iter()
+            .zip(a.par_iter())
+            .with_min_len(4096)
+            .map(|((x, v), a)| {
+                let mut c = 0u64;
+                for k in 0..D {
+                    v[k] += 0.5 * dt * a[k];
+                    x[k] += dt * v[k];
+                    if x[k] < p.box_lo[k] {
+                        x[k] = 2.0 * p.box_lo[k] - x[k];
+                        v[k] = -v[k];
+                        c += 1;
+                    } else if x[k] > p.box_hi[k] {
+                        x[k] = 2.0 * p.box_hi[k] - x[k];
+                        v[k] = -v[k];
+                        c += 1;
+                    }
+                }
+                c
+            })
+            .sum();
+        self.counters.integrate += t0.elapsed();
+        crossed
+    }
+
+    fn kick(&mut self, dt: f32) {
+        let t0 = Instant::now();
+        self.v.par_iter_mut().zip(self.a.par_iter()).with_min_len(4096).for_each(|(v, a)| {
+            for k in 0..D {
+                v[k] += 0.5 * dt * a[k];
+            }
+        });
+        self.counters.integrate += t0.elapsed();
+    }
+
+    /// Adaptive step from the current velocities and accelerations (or the fixed step).
+    fn next_dt(&mut self) -> f64 {
+        if self.st.dt_fixed > 0.0 {
+            return self.st.dt_fixed;
+        }
+        let t0 = Instant::now();
+        let (u2, a2) = self
+            .v
+            .par_iter()
+            .zip(self.a.par_iter())
+            .with_min_len(4096)
+            .map(|(v, a)| {
+                let mut u2 = 0.0f32;
+                let mut a2 = 0.0f32;
+                for k in 0..D {
+                    u2 += v[k] * v[k];
+                    a2 += a[k] * a[k];
+                }
+                (u2, a2)
+            })
+            .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
+        let nu = (0..self.p.nphase as usize).map(|i| self.p.mu[i] / self.p.rho0[i]).fold(0.0f32, f32::max);
+        let c = timestep::candidates(
+            &self.st.limits,
+            self.p.h as f64,
+            self.st.c0,
+            (u2 as f64).sqrt(),
+            nu as f64,
+            (a2 as f64).sqrt(),
+        );
+        self.counters.reductions += t0.elapsed();
+        c.min()
+    }
+
+    /// One kick-drift-kick step of length dt.
+    fn step(&mut self, dt: f64) {
+        let t0 = Instant::now();
+        let dtf = dt as f32;
+        self.crossings += self.kick_drift(dtf);
+        self.evaluate();
+        self.kick(dtf);
+        self.t += dt;
+        self.step += 1;
+        self.dt_last = dt;
+        self.dt_next = self.next_dt();
+        self.counters.steps += 1;
+        self.counters.total += t0.elapsed();
+    }
+}
+
+impl<const D: usize> Backend for Cpu<D> {
+    fn info(&self) -> BackendInfo {
+        BackendInfo { kind: "cpu".into(), device: cpu_name(), block_size: None, kernels: None }
+    }
+    fn time(&self) -> f64 {
+        self.t
+    }
+    fn steps(&self) -> u64 {
+        self.step
+    }
+    fn advance(&mut self, t_target: f64, max_steps: u64) -> Result<u64> {
+        let mut taken = 0;
+        // a step shorter than 1e-9 of the step is rounding, not a step
+        while taken < max_steps && t_target - self.t > 1e-9 * self.dt_next {
+            let mut dt = self.dt_next;
+            if !(dt > 0.0 && dt.is_finite()) {
+                bail!(
+                    "the adaptive time step became {dt:e} at t = {:.6} s (step {}): the flow has blown up",
+                    self.t,
+                    self.step
+                );
+            }
+            if self.t + dt > t_target {
+                dt = t_target - self.t;
+            } else if self.t + 1.5 * dt > t_target && self.st.dt_fixed == 0.0 {
+                // split the remainder into two even steps rather than one full and one sliver
+                dt = 0.5 * (t_target - self.t);
+            }
+            self.step(dt);
+            taken += 1;
+        }
+        Ok(taken)
+    }
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        let n = self.x.len();
+        let mut s = Snapshot { dim: D, time: self.t, step: self.step, id: self.id.clone(), ..Default::default() };
+        s.pos = bytemuck::cast_slice(&self.x).to_vec();
+        s.vel = bytemuck::cast_slice(&self.v).to_vec();
+        s.rho = self.sigma.iter().map(|&x| x * self.p.mass[0]).collect();
+        s.p = self.pres.clone();
+        s.phase = vec![0; n];
+        Ok(s)
+    }
+    fn diagnostics(&mut self) -> Result<Diagnostics> {
+        let r = super::reduce_fields(
+            D,
+            bytemuck::cast_slice(&self.x),
+            bytemuck::cast_slice(&self.v),
+            &self.sigma,
+            self.p.mass[0] as f64,
+            self.p.rho0[0] as f64,
+        );
+        Ok(Diagnostics {
+            t: self.t,
+            dt: if self.step == 0 { self.dt_next } else { self.dt_last },
+            step: self.step,
+            kinetic_energy: r.kinetic_energy,
+            max_speed: r.max_speed,
+            max_density_dev: r.max_density_dev,
+            mean_density_dev: r.mean_density_dev,
+            particles: self.x.len() as u64,
+            wall_crossings: self.crossings,
+            non_finite: r.non_finite,
+        })
+    }
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+    fn memory_bytes(&self) -> u64 {
+        let n = self.x.len() as u64;
+        let d = D as u64;
+        n * (4 * d * 5 + 4 * 2 + 4 * 3 + 8) + 4 * self.cell_start.len() as u64
+    }
+}

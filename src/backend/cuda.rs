@@ -1,0 +1,808 @@
+//! The CUDA backend: hand-written kernels (`kernels/*.cu`) driven through cudarc's driver API.
+//!
+//! Kernels come from build.rs's nvcc PTX when the build machine had nvcc, else from NVRTC at
+//! start-up for the device's compute capability; a PTX the driver rejects falls back to NVRTC.
+//! A step is a fixed sequence of launches on one stream (see `enqueue_step`), captured once into
+//! CUDA graphs, with the time step reduced and applied on the device: the host reads 64 bytes of
+//! step state per batch of steps and downloads fields only at output times.
+//!
+//! Memory per particle (2D): positions, velocities (two buffers each), accelerations, number
+//! density, pressure, ids (two buffers), sort keys and values (two each): 72 bytes + 4 per cell.
+
+use super::{Backend, BackendInfo, Counters, Diagnostics, Snapshot, Stepping};
+use crate::params::Params;
+use crate::setup::ParticleSet;
+use anyhow::{anyhow, bail, Context, Result};
+use bytemuck::{Pod, Zeroable};
+use cudarc::driver::sys::{CUdevice_attribute, CUresult};
+use cudarc::driver::{
+    CudaContext, CudaFunction, CudaSlice, CudaStream, DevicePtr, DeviceRepr, DriverError, LaunchConfig, PushKernelArg,
+};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+mod ptx {
+    include!(concat!(env!("OUT_DIR"), "/ptx.rs"));
+}
+
+/// Shared header, inlined into each source for NVRTC.
+pub const COMMON_CUH: &str = include_str!("../../kernels/common.cuh");
+
+/// (module name, CUDA source, nvcc PTX if the build had nvcc).
+pub const MODULES: [(&str, &str, Option<&str>); 3] = [
+    ("grid", include_str!("../../kernels/grid.cu"), ptx::GRID_PTX),
+    ("integrate", include_str!("../../kernels/integrate.cu"), ptx::INTEGRATE_PTX),
+    ("sph", include_str!("../../kernels/sph.cu"), ptx::SPH_PTX),
+];
+
+/// The architecture build.rs gave nvcc.
+pub const NVCC_ARCH: &str = ptx::NVCC_ARCH;
+
+/// Threads of the single-block scan of the radix sort (fixed: it scans any length).
+const SCAN_THREADS: u32 = 1024;
+/// Steps per captured CUDA graph.
+const GRAPH_STEPS: u64 = 16;
+
+/// Device-side time-stepping state; mirrors `struct StepState` in kernels/common.cuh.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct StepState {
+    pub t: f64,
+    pub t_target: f64,
+    pub dt: f64,
+    pub dt_raw: f64,
+    pub dt_last: f64,
+    pub steps: u64,
+    pub umax2: u32,
+    pub amax2: u32,
+    pub crossings: u32,
+    pub pad: u32,
+}
+
+/// Mirrors `struct StepLimits` in kernels/common.cuh.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct StepLimits {
+    pub dt_fixed: f64,
+    pub cfl: f64,
+    pub visc: f64,
+    pub force: f64,
+    pub c0: f64,
+    pub nu_max: f64,
+    pub h: f64,
+}
+
+// SAFETY: plain #[repr(C)] structs of 4- and 8-byte scalars with the same layout as the CUDA
+// structs (checked by tests/params_layout.rs).
+unsafe impl DeviceRepr for Params {}
+unsafe impl DeviceRepr for StepLimits {}
+unsafe impl DeviceRepr for StepState {}
+// SAFETY: all-zero bits are a valid StepState (t = 0, no steps).
+unsafe impl cudarc::driver::ValidAsZeroBits for StepState {}
+
+/// The CUDA source of one module with the shared header inlined (what NVRTC compiles).
+pub fn nvrtc_source(src: &str) -> String {
+    src.replace("#include \"common.cuh\"", COMMON_CUH)
+}
+
+/// Is a CUDA driver with at least one device present?
+pub fn device_available() -> bool {
+    // SAFETY: only probes whether the shared library can be opened.
+    if !unsafe { cudarc::driver::sys::is_culib_present() } {
+        return false;
+    }
+    CudaContext::device_count().map(|n| n > 0).unwrap_or(false)
+}
+
+fn no_device_reason() -> String {
+    // SAFETY: only probes whether the shared library can be opened.
+    if !unsafe { cudarc::driver::sys::is_culib_present() } {
+        return "no CUDA driver (libcuda.so) on this machine".into();
+    }
+    match CudaContext::device_count() {
+        Ok(0) => "the CUDA driver reports no device".into(),
+        Ok(_) => "device present".into(),
+        Err(e) => format!("the CUDA driver failed to initialise ({e:?})"),
+    }
+}
+
+fn drv(e: DriverError, what: &str) -> anyhow::Error {
+    anyhow!("CUDA error in {what}: {e:?}")
+}
+
+/// The loaded kernels and where they came from.
+pub struct Kernels {
+    pub funcs: HashMap<String, CudaFunction>,
+    /// "nvcc PTX (compute_80)" or "NVRTC (compute_90)".
+    pub origin: String,
+}
+
+fn compile_nvrtc(name: &str, src: &str, cc: (i32, i32)) -> Result<String> {
+    // SAFETY: only probes whether the shared library can be opened.
+    if !unsafe { cudarc::nvrtc::sys::is_culib_present() } {
+        bail!("kernel module `{name}` needs NVRTC (libnvrtc.so) at run time, and none was found: install the CUDA toolkit's NVRTC, or build on a machine with nvcc so the PTX is embedded");
+    }
+    let arch: &'static str = Box::leak(format!("compute_{}{}", cc.0, cc.1).into_boxed_str());
+    let opts =
+        cudarc::nvrtc::CompileOptions { arch: Some(arch), options: vec!["--std=c++17".into()], ..Default::default() };
+    let ptx = cudarc::nvrtc::compile_ptx_with_opts(nvrtc_source(src), opts)
+        .map_err(|e| anyhow!("NVRTC failed on kernels/{name}.cu: {e}"))?;
+    Ok(ptx.to_src())
+}
+
+/// Load every module: embedded nvcc PTX first, NVRTC when there is none or the driver rejects it.
+pub fn load_kernels(ctx: &Arc<CudaContext>) -> Result<Kernels> {
+    let cc = ctx.compute_capability().map_err(|e| drv(e, "querying the compute capability"))?;
+    let mut funcs = HashMap::new();
+    let mut origins = Vec::new();
+    for (name, src, ptx) in MODULES {
+        let mut module = None;
+        if let Some(p) = ptx {
+            match ctx.load_module(cudarc::nvrtc::Ptx::from_src(p)) {
+                Ok(m) => {
+                    module = Some(m);
+                    origins.push(format!("nvcc PTX ({NVCC_ARCH})"));
+                }
+                Err(e) => eprintln!("sphgpu: the driver rejected the nvcc PTX of {name} ({e:?}); compiling with NVRTC"),
+            }
+        }
+        let module = match module {
+            Some(m) => m,
+            None => {
+                let p = compile_nvrtc(name, src, cc)?;
+                origins.push(format!("NVRTC (compute_{}{})", cc.0, cc.1));
+                ctx.load_module(cudarc::nvrtc::Ptx::from_src(p))
+                    .map_err(|e| drv(e, &format!("loading module {name}")))?
+            }
+        };
+        for line in src.lines() {
+            if let Some(rest) = line.strip_prefix("extern \"C\" __global__ void ") {
+                let fname = rest.split('(').next().unwrap_or("").trim().to_string();
+                let f = module.load_function(&fname).map_err(|e| drv(e, &format!("loading kernel {fname}")))?;
+                funcs.insert(fname, f);
+            }
+        }
+    }
+    origins.dedup();
+    Ok(Kernels { funcs, origin: origins.join(", ") })
+}
+
+/// Open device 0 with event tracking off (one stream; ordering is the stream's).
+fn open_context() -> Result<Arc<CudaContext>> {
+    if !device_available() {
+        bail!("--backend cuda: no usable GPU ({}); run with --backend cpu or --backend auto", no_device_reason());
+    }
+    let ctx = CudaContext::new(0).map_err(|e| drv(e, "creating the context on device 0"))?;
+    // SAFETY: all work goes to the one default stream, so cross-stream tracking is not needed.
+    unsafe { ctx.disable_event_tracking() };
+    Ok(ctx)
+}
+
+/// Print the device, the kernel origin and each kernel's registers and shared memory.
+pub fn print_info(block: u32) {
+    if !device_available() {
+        println!("cuda backend: unavailable ({})", no_device_reason());
+        return;
+    }
+    let r = (|| -> Result<()> {
+        let ctx = open_context()?;
+        let name = ctx.name().unwrap_or_default();
+        let cc = ctx.compute_capability().unwrap_or((0, 0));
+        let (free, total) = ctx.mem_get_info().unwrap_or((0, 0));
+        println!(
+            "cuda backend: {name}, compute capability {}.{}, {:.1} GiB free of {:.1} GiB",
+            cc.0,
+            cc.1,
+            free as f64 / 1073741824.0,
+            total as f64 / 1073741824.0
+        );
+        let k = load_kernels(&ctx)?;
+        println!("kernels: {}", k.origin);
+        let mut names: Vec<_> = k.funcs.keys().cloned().collect();
+        names.sort();
+        println!("{:<26} {:>5} {:>11} {:>10} {:>14}", "kernel", "regs", "static smem", "local B", "max threads");
+        for n in names {
+            let f = &k.funcs[&n];
+            println!(
+                "{:<26} {:>5} {:>11} {:>10} {:>14}",
+                n,
+                f.num_regs().unwrap_or(-1),
+                f.shared_size_bytes().unwrap_or(-1),
+                f.local_size_bytes().unwrap_or(-1),
+                f.max_threads_per_block().unwrap_or(-1)
+            );
+        }
+        println!(
+            "block size {block}: {}",
+            match check_block_size(&ctx, &k, block) {
+                Ok(()) => "accepted".to_string(),
+                Err(e) => e.to_string(),
+            }
+        );
+        Ok(())
+    })();
+    if let Err(e) = r {
+        println!("cuda backend: error: {e:#}");
+    }
+}
+
+/// Reject a block size the device or a kernel cannot take, naming the limit.
+pub fn check_block_size(ctx: &Arc<CudaContext>, k: &Kernels, block: u32) -> Result<()> {
+    let dev_max = ctx.attribute(CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MAX_THREADS_PER_BLOCK).unwrap_or(1024) as u32;
+    let name = ctx.name().unwrap_or_else(|_| "this GPU".into());
+    if block > dev_max {
+        bail!("--block-size {block}: {name} allows at most {dev_max} threads per block");
+    }
+    let smem_max =
+        ctx.attribute(CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MAX_SHARED_MEMORY_PER_BLOCK).unwrap_or(49152) as u32;
+    let mut names: Vec<&String> = k.funcs.keys().collect();
+    names.sort();
+    for n in names {
+        if n == "radix_scan" || n == "finish_step" || n == "set_target" {
+            continue; // fixed launch shapes
+        }
+        let f = &k.funcs[n];
+        let m = f.max_threads_per_block().unwrap_or(1024) as u32;
+        if block > m {
+            bail!(
+                "--block-size {block}: kernel {n} can run at most {m} threads per block on {name} (it uses {} registers per thread); choose {} or less",
+                f.num_regs().unwrap_or(0),
+                m / 32 * 32
+            );
+        }
+        let dynamic = if n.starts_with("cell_ranges_reorder") { 4 * (block + 1) } else { 0 };
+        let need = dynamic + f.shared_size_bytes().unwrap_or(0) as u32;
+        if need > smem_max {
+            bail!("--block-size {block}: kernel {n} would need {need} bytes of shared memory per block, {name} allows {smem_max}");
+        }
+    }
+    Ok(())
+}
+
+/// Raw device pointer of a buffer (event tracking is off, so nothing to synchronise).
+fn ptr<T>(s: &CudaSlice<T>, stream: &CudaStream) -> u64 {
+    let (p, _sync) = s.device_ptr(stream);
+    p
+}
+
+struct Buffers {
+    pos: [[CudaSlice<f32>; 3]; 2],
+    vel: [[CudaSlice<f32>; 3]; 2],
+    acc: [CudaSlice<f32>; 3],
+    sigma: CudaSlice<f32>,
+    pres: CudaSlice<f32>,
+    id: [CudaSlice<u32>; 2],
+    keys: [CudaSlice<u32>; 2],
+    vals: [CudaSlice<u32>; 2],
+    hist: CudaSlice<u32>,
+    cell_start: CudaSlice<u32>,
+    state: CudaSlice<StepState>,
+}
+
+/// Raw pointers of every buffer; unused third components alias the first.
+#[derive(Clone, Copy)]
+struct Ptrs {
+    pos: [[u64; 3]; 2],
+    vel: [[u64; 3]; 2],
+    acc: [u64; 3],
+    sigma: u64,
+    pres: u64,
+    id: [u64; 2],
+    keys: [u64; 2],
+    vals: [u64; 2],
+    hist: u64,
+    cell_start: u64,
+    state: u64,
+}
+
+pub struct Cuda {
+    ctx: Arc<CudaContext>,
+    stream: Arc<CudaStream>,
+    k: Kernels,
+    origin: String,
+    device: String,
+    p: Params,
+    limits: StepLimits,
+    block: u32,
+    n: u32,
+    dim: usize,
+    bufs: Buffers,
+    ptrs: Ptrs,
+    /// Buffer index holding the current positions and ids (flips every step).
+    parity: usize,
+    npasses: u32,
+    graphs: HashMap<(usize, u64), cudarc::driver::CudaGraph>,
+    profile: bool,
+    counters: Counters,
+    memory: u64,
+    host: StepState,
+}
+
+fn fname(base: &str, dim: usize) -> String {
+    format!("{base}_{dim}d")
+}
+
+fn alloc<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
+    stream: &Arc<CudaStream>,
+    n: usize,
+    free: usize,
+    per_particle: usize,
+    what: &str,
+) -> Result<CudaSlice<T>> {
+    stream.alloc_zeros::<T>(n.max(1)).map_err(|e| {
+        if e.0 == CUresult::CUDA_ERROR_OUT_OF_MEMORY {
+            anyhow!(
+                "GPU out of memory allocating {what}: this device has {:.2} GiB free, enough for about {} particles at {per_particle} bytes each; lower particles.resolution",
+                free as f64 / 1073741824.0,
+                free / per_particle.max(1)
+            )
+        } else {
+            drv(e, &format!("allocating {what}"))
+        }
+    })
+}
+
+pub fn create(params: &Params, set: &ParticleSet, st: Stepping, block: u32, profile: bool) -> Result<Box<dyn Backend>> {
+    Ok(Box::new(Cuda::new(params, set, st, block, profile)?))
+}
+
+impl Cuda {
+    pub fn new(params: &Params, set: &ParticleSet, st: Stepping, block: u32, profile: bool) -> Result<Cuda> {
+        let ctx = open_context()?;
+        // a created stream: the legacy default stream cannot be captured into a graph
+        let stream = ctx.new_stream().map_err(|e| drv(e, "creating a stream"))?;
+        let k = load_kernels(&ctx)?;
+        check_block_size(&ctx, &k, block)?;
+        let origin = k.origin.clone();
+        let cc = ctx.compute_capability().unwrap_or((0, 0));
+        let device = format!("{} (sm_{}{})", ctx.name().unwrap_or_default(), cc.0, cc.1);
+        let n = set.len();
+        let dim = set.dim;
+        let (free0, _) = ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
+        let per_particle = 4 * (5 * dim + 2) + 4 * 6;
+        let ntile = n.div_ceil(block as usize);
+        let a = |len: usize, what: &str| alloc::<f32>(&stream, len, free0, per_particle, what);
+        let au = |len: usize, what: &str| alloc::<u32>(&stream, len, free0, per_particle, what);
+        let three = |what: &str| -> Result<[CudaSlice<f32>; 3]> {
+            let comp = |k: usize| if k < dim { n } else { 1 };
+            Ok([a(comp(0), what)?, a(comp(1), what)?, a(comp(2), what)?])
+        };
+        let bufs = Buffers {
+            pos: [three("positions")?, three("positions")?],
+            vel: [three("velocities")?, three("velocities")?],
+            acc: three("accelerations")?,
+            sigma: a(n, "number density")?,
+            pres: a(n, "pressure")?,
+            id: [au(n, "ids")?, au(n, "ids")?],
+            keys: [au(n, "sort keys")?, au(n, "sort keys")?],
+            vals: [au(n, "sort values")?, au(n, "sort values")?],
+            hist: au(16 * ntile, "radix histogram")?,
+            cell_start: au(params.ncell_total as usize + 1, "cell offsets")?,
+            state: alloc::<StepState>(&stream, 1, free0, per_particle, "step state")?,
+        };
+        let (free1, _) = ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
+        let s = &stream;
+        let p3 = |b: &[CudaSlice<f32>; 3]| {
+            let p0 = ptr(&b[0], s);
+            [p0, if dim > 1 { ptr(&b[1], s) } else { p0 }, if dim > 2 { ptr(&b[2], s) } else { p0 }]
+        };
+        let ptrs = Ptrs {
+            pos: [p3(&bufs.pos[0]), p3(&bufs.pos[1])],
+            vel: [p3(&bufs.vel[0]), p3(&bufs.vel[1])],
+            acc: p3(&bufs.acc),
+            sigma: ptr(&bufs.sigma, s),
+            pres: ptr(&bufs.pres, s),
+            id: [ptr(&bufs.id[0], s), ptr(&bufs.id[1], s)],
+            keys: [ptr(&bufs.keys[0], s), ptr(&bufs.keys[1], s)],
+            vals: [ptr(&bufs.vals[0], s), ptr(&bufs.vals[1], s)],
+            hist: ptr(&bufs.hist, s),
+            cell_start: ptr(&bufs.cell_start, s),
+            state: ptr(&bufs.state, s),
+        };
+        let nu_max = (0..params.nphase as usize).map(|i| params.mu[i] / params.rho0[i]).fold(0.0f32, f32::max);
+        let limits = StepLimits {
+            dt_fixed: st.dt_fixed,
+            cfl: st.limits.cfl,
+            visc: st.limits.viscous,
+            force: st.limits.force,
+            c0: st.c0,
+            nu_max: nu_max as f64,
+            h: params.h as f64,
+        };
+        let bits = 32 - (params.ncell_total.max(2) - 1).leading_zeros();
+        let mut me = Cuda {
+            ctx: ctx.clone(),
+            stream: stream.clone(),
+            k,
+            origin,
+            device,
+            p: *params,
+            limits,
+            block,
+            n: n as u32,
+            dim,
+            bufs,
+            ptrs,
+            parity: 0,
+            npasses: bits.div_ceil(4),
+            graphs: HashMap::new(),
+            profile,
+            counters: Counters::default(),
+            memory: (free0 - free1) as u64,
+            host: StepState::default(),
+        };
+        me.upload(set)?;
+        me.prime()?;
+        Ok(me)
+    }
+
+    fn upload(&mut self, set: &ParticleSet) -> Result<()> {
+        let d = self.dim;
+        let n = set.len();
+        for k in 0..d {
+            let xs: Vec<f32> = (0..n).map(|i| set.pos[i * d + k]).collect();
+            let vs: Vec<f32> = (0..n).map(|i| set.vel[i * d + k]).collect();
+            self.stream.memcpy_htod(&xs, &mut self.bufs.pos[0][k]).map_err(|e| drv(e, "uploading positions"))?;
+            self.stream.memcpy_htod(&vs, &mut self.bufs.vel[0][k]).map_err(|e| drv(e, "uploading velocities"))?;
+            self.stream.synchronize().map_err(|e| drv(e, "uploading particles"))?;
+        }
+        let ids: Vec<u32> = (0..n as u32).collect();
+        self.stream.memcpy_htod(&ids, &mut self.bufs.id[0]).map_err(|e| drv(e, "uploading ids"))?;
+        self.stream.synchronize().map_err(|e| drv(e, "uploading particles"))?;
+        Ok(())
+    }
+
+    fn f(&self, name: &str) -> &CudaFunction {
+        &self.k.funcs[name]
+    }
+
+    fn cfg(&self, grid: u32, block: u32, smem: u32) -> LaunchConfig {
+        LaunchConfig { grid_dim: (grid.max(1), 1, 1), block_dim: (block, 1, 1), shared_mem_bytes: smem }
+    }
+
+    /// The initial evaluation at t = 0: sort, density and forces with dt = 0, then the first step.
+    fn prime(&mut self) -> Result<()> {
+        let st0 = StepState { t_target: 0.0, ..Default::default() };
+        self.stream.memcpy_htod(&[st0], &mut self.bufs.state).map_err(|e| drv(e, "uploading step state"))?;
+        self.stream.synchronize().map_err(|e| drv(e, "uploading step state"))?;
+        // dt = 0: kick-drift changes nothing, forces give a(0); finish_step counts no step.
+        self.enqueue_step(self.parity, None)?;
+        self.parity ^= 1;
+        self.read_state()?;
+        Ok(())
+    }
+
+    fn read_state(&mut self) -> Result<StepState> {
+        let v = self.download(&self.bufs.state, "reading step state")?;
+        self.host = v[0];
+        Ok(self.host)
+    }
+
+    /// Copy a buffer to the host and wait for it.
+    fn download<T: DeviceRepr>(&self, b: &CudaSlice<T>, what: &str) -> Result<Vec<T>> {
+        let v = self.stream.clone_dtoh(b).map_err(|e| drv(e, what))?;
+        self.stream.synchronize().map_err(|e| drv(e, what))?;
+        Ok(v)
+    }
+
+    /// Enqueue one whole step starting from position buffer `par`. With `events`, record an
+    /// event after each stage (profiling).
+    fn enqueue_step(&self, par: usize, mut events: Option<&mut Vec<cudarc::driver::CudaEvent>>) -> Result<()> {
+        let d = self.dim;
+        let q = 1 - par;
+        let pr = &self.ptrs;
+        let n = self.n;
+        let b = self.block;
+        let grid = n.div_ceil(b);
+        let s = &self.stream;
+        let mark = |ev: &mut Option<&mut Vec<cudarc::driver::CudaEvent>>| -> Result<()> {
+            if let Some(v) = ev.as_deref_mut() {
+                v.push(
+                    s.record_event(Some(cudarc::driver::sys::CUevent_flags::CU_EVENT_DEFAULT))
+                        .map_err(|e| drv(e, "recording an event"))?,
+                );
+            }
+            Ok(())
+        };
+        mark(&mut events)?;
+        // 1. kick + drift + cell hash (velocities live in buffer 0 between steps)
+        let f = self.f(&fname("kick_drift", d));
+        let mut l = s.launch_builder(f);
+        l.arg(&self.p);
+        for k in 0..3 {
+            l.arg(&pr.pos[par][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.vel[0][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.acc[k]);
+        }
+        l.arg(&pr.state).arg(&pr.keys[0]).arg(&pr.vals[0]);
+        // SAFETY: every pointer is a live allocation of at least n elements (third components
+        // alias the first in 2D and are never read); the signature matches kernels/integrate.cu.
+        unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "kick_drift"))?;
+        mark(&mut events)?;
+        // 2. radix sort of (hash, index), 4 bits a pass
+        let mut src = 0usize;
+        let m = 16 * grid;
+        for pass in 0..self.npasses {
+            let shift = 4 * pass;
+            let mut l = s.launch_builder(self.f("radix_count"));
+            l.arg(&pr.keys[src]).arg(&n).arg(&shift).arg(&pr.hist);
+            // SAFETY: keys has n entries, hist 16 * grid; matches kernels/grid.cu.
+            unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "radix_count"))?;
+            let mut l = s.launch_builder(self.f("radix_scan"));
+            l.arg(&pr.hist).arg(&m);
+            // SAFETY: hist has m entries; the kernel needs exactly SCAN_THREADS threads.
+            unsafe { l.launch(self.cfg(1, SCAN_THREADS, 0)) }.map_err(|e| drv(e, "radix_scan"))?;
+            let mut l = s.launch_builder(self.f("radix_scatter"));
+            l.arg(&pr.keys[src])
+                .arg(&pr.vals[src])
+                .arg(&n)
+                .arg(&shift)
+                .arg(&pr.hist)
+                .arg(&pr.keys[1 - src])
+                .arg(&pr.vals[1 - src]);
+            // SAFETY: as for radix_count; the output buffers are distinct from the inputs.
+            unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "radix_scatter"))?;
+            src = 1 - src;
+        }
+        mark(&mut events)?;
+        // 3. cell offsets (hash staged in shared memory) + reorder into cell order
+        let f = self.f(&fname("cell_ranges_reorder", d));
+        let mut l = s.launch_builder(f);
+        l.arg(&self.p).arg(&pr.keys[src]).arg(&pr.vals[src]).arg(&pr.cell_start);
+        for k in 0..3 {
+            l.arg(&pr.pos[par][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.pos[q][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.vel[0][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.vel[1][k]);
+        }
+        l.arg(&pr.id[par]).arg(&pr.id[q]);
+        // SAFETY: n-element buffers, cell_start has ncell_total + 1 entries; dynamic shared
+        // memory holds block + 1 hashes.
+        unsafe { l.launch(self.cfg(grid, b, 4 * (b + 1))) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
+        mark(&mut events)?;
+        // 4. density + EOS
+        let f = self.f(&fname("density", d));
+        let mut l = s.launch_builder(f);
+        l.arg(&self.p);
+        for k in 0..3 {
+            l.arg(&pr.pos[q][k]);
+        }
+        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres);
+        // SAFETY: as above; matches kernels/sph.cu.
+        unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "density"))?;
+        mark(&mut events)?;
+        // 5. forces + closing half kick (half-step velocities in buffer 1 -> full step in 0)
+        let f = self.f(&fname("forces", d));
+        let mut l = s.launch_builder(f);
+        l.arg(&self.p);
+        for k in 0..3 {
+            l.arg(&pr.pos[q][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.vel[1][k]);
+        }
+        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres);
+        for k in 0..3 {
+            l.arg(&pr.acc[k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.vel[0][k]);
+        }
+        l.arg(&pr.state);
+        // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same.
+        unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "forces"))?;
+        mark(&mut events)?;
+        // 6. time step: account, reduce, clip
+        let mut l = s.launch_builder(self.f("finish_step"));
+        l.arg(&pr.state).arg(&self.limits);
+        // SAFETY: one thread on the step state.
+        unsafe { l.launch(self.cfg(1, 32, 0)) }.map_err(|e| drv(e, "finish_step"))?;
+        mark(&mut events)?;
+        Ok(())
+    }
+
+    /// Run `count` steps (graphs, or timed single launches when profiling).
+    fn run_steps(&mut self, count: u64) -> Result<()> {
+        let mut left = count;
+        while left > 0 {
+            if self.profile {
+                let mut ev = Vec::new();
+                self.enqueue_step(self.parity, Some(&mut ev))?;
+                self.stream.synchronize().map_err(|e| drv(e, "a step"))?;
+                let ms = |a: usize, b: usize| -> Duration {
+                    Duration::from_secs_f64(ev[a].elapsed_ms(&ev[b]).unwrap_or(0.0) as f64 / 1e3)
+                };
+                self.counters.integrate += ms(0, 1);
+                self.counters.sort += ms(1, 2);
+                self.counters.cell_ranges += ms(2, 3);
+                self.counters.density += ms(3, 4);
+                self.counters.forces += ms(4, 5);
+                self.counters.reductions += ms(5, 6);
+                self.parity ^= 1;
+                left -= 1;
+                continue;
+            }
+            let chunk = if left >= GRAPH_STEPS { GRAPH_STEPS } else { 1 };
+            let key = (self.parity, chunk);
+            if !self.graphs.contains_key(&key) {
+                self.stream
+                    .begin_capture(cudarc::driver::sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL)
+                    .map_err(|e| drv(e, "beginning graph capture"))?;
+                let mut par = self.parity;
+                let mut r = Ok(());
+                for _ in 0..chunk {
+                    r = r.and_then(|_| self.enqueue_step(par, None));
+                    par ^= 1;
+                }
+                let g = self
+                    .stream
+                    .end_capture(cudarc::driver::sys::CUgraphInstantiate_flags(0))
+                    .map_err(|e| drv(e, "instantiating the step graph"))?;
+                r?;
+                let g = g.ok_or_else(|| anyhow!("CUDA graph capture produced no graph"))?;
+                self.graphs.insert(key, g);
+            }
+            self.graphs[&key].launch().map_err(|e| drv(e, "launching the step graph"))?;
+            if chunk % 2 == 1 {
+                self.parity ^= 1;
+            }
+            left -= chunk;
+        }
+        Ok(())
+    }
+
+    /// Download a device buffer set (one per component) into an interleaved vector.
+    fn interleave(&self, comps: &[CudaSlice<f32>; 3]) -> Result<Vec<f32>> {
+        let d = self.dim;
+        let n = self.n as usize;
+        let mut out = vec![0.0f32; n * d];
+        for (k, c) in comps.iter().enumerate().take(d) {
+            let h = self.download(c, "downloading a field")?;
+            for i in 0..n {
+                out[i * d + k] = h[i];
+            }
+        }
+        Ok(out)
+    }
+
+    /// Ids of the particles in the current order.
+    pub fn ids(&self) -> Result<Vec<u32>> {
+        self.download(&self.bufs.id[self.parity], "downloading ids")
+    }
+
+    /// Memory the driver reports as taken by this backend's buffers (bytes).
+    pub fn measured_memory(&self) -> u64 {
+        self.memory
+    }
+}
+
+impl Backend for Cuda {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "cuda".into(),
+            device: self.device.clone(),
+            block_size: Some(self.block),
+            kernels: Some(self.origin.clone()),
+        }
+    }
+    fn time(&self) -> f64 {
+        self.host.t
+    }
+    fn steps(&self) -> u64 {
+        self.host.steps
+    }
+    fn advance(&mut self, t_target: f64, max_steps: u64) -> Result<u64> {
+        let t0 = Instant::now();
+        let start_steps = self.host.steps;
+        let mut l = self.stream.launch_builder(self.f("set_target"));
+        let dt_fixed = self.limits.dt_fixed;
+        l.arg(&self.ptrs.state).arg(&t_target).arg(&dt_fixed);
+        // SAFETY: one thread on the step state.
+        unsafe { l.launch(self.cfg(1, 32, 0)) }.map_err(|e| drv(e, "set_target"))?;
+        loop {
+            let st = self.read_state()?;
+            let taken = st.steps - start_steps;
+            if st.dt == 0.0 || taken >= max_steps {
+                break;
+            }
+            if !(st.dt_raw > 0.0 && st.dt_raw.is_finite()) {
+                bail!(
+                    "the adaptive time step became {:e} at t = {:.6} s (step {}): the flow has blown up",
+                    st.dt_raw,
+                    st.t,
+                    st.steps
+                );
+            }
+            let est = ((t_target - st.t) / st.dt_raw).ceil().max(1.0);
+            let est = if est.is_finite() { est as u64 } else { u64::MAX };
+            let chunk = est.min(max_steps - taken).min(4096);
+            self.run_steps(chunk)?;
+        }
+        self.stream.synchronize().map_err(|e| drv(e, "synchronising"))?;
+        let taken = self.host.steps - start_steps;
+        self.counters.steps += taken;
+        self.counters.total += t0.elapsed();
+        Ok(taken)
+    }
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        let st = self.read_state()?;
+        let sigma = self.download(&self.bufs.sigma, "downloading density")?;
+        let p = self.download(&self.bufs.pres, "downloading pressure")?;
+        Ok(Snapshot {
+            dim: self.dim,
+            time: st.t,
+            step: st.steps,
+            id: self.ids()?,
+            pos: self.interleave(&self.bufs.pos[self.parity])?,
+            vel: self.interleave(&self.bufs.vel[0])?,
+            rho: sigma.iter().map(|s| s * self.p.mass[0]).collect(),
+            p,
+            phase: vec![0; self.n as usize],
+        })
+    }
+    fn diagnostics(&mut self) -> Result<Diagnostics> {
+        let st = self.read_state()?;
+        let pos = self.interleave(&self.bufs.pos[self.parity])?;
+        let vel = self.interleave(&self.bufs.vel[0])?;
+        let sigma = self.download(&self.bufs.sigma, "downloading density")?;
+        let r = super::reduce_fields(self.dim, &pos, &vel, &sigma, self.p.mass[0] as f64, self.p.rho0[0] as f64);
+        Ok(Diagnostics {
+            t: st.t,
+            dt: if st.steps == 0 { st.dt_raw } else { st.dt_last },
+            step: st.steps,
+            kinetic_energy: r.kinetic_energy,
+            max_speed: r.max_speed,
+            max_density_dev: r.max_density_dev,
+            mean_density_dev: r.mean_density_dev,
+            particles: self.n as u64,
+            wall_crossings: st.crossings as u64,
+            non_finite: r.non_finite,
+        })
+    }
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+    fn memory_bytes(&self) -> u64 {
+        self.memory
+    }
+}
+
+impl Drop for Cuda {
+    fn drop(&mut self) {
+        self.graphs.clear();
+        let _ = self.stream.synchronize();
+        let _ = &self.ctx;
+    }
+}
+
+/// Compile every kernel module with NVRTC for `arch` (e.g. "compute_80") without a GPU; returns
+/// (module, PTX length) per module. Used by the CI test that proves every .cu file compiles.
+pub fn compile_all_nvrtc(arch: &'static str) -> Result<Vec<(String, usize)>> {
+    let mut out = Vec::new();
+    for (name, src, _) in MODULES {
+        // SAFETY: only probes whether the shared library can be opened.
+        if !unsafe { cudarc::nvrtc::sys::is_culib_present() } {
+            bail!("libnvrtc not found: pip install nvidia-cuda-nvrtc-cu12 and add its lib folder to LD_LIBRARY_PATH");
+        }
+        let opts = cudarc::nvrtc::CompileOptions {
+            arch: Some(arch),
+            options: vec!["--std=c++17".into()],
+            ..Default::default()
+        };
+        let ptx = cudarc::nvrtc::compile_ptx_with_opts(nvrtc_source(src), opts)
+            .with_context(|| format!("kernels/{name}.cu for {arch}"))?;
+        out.push((name.to_string(), ptx.to_src().len()));
+    }
+    Ok(out)
+}

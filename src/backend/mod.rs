@@ -1,0 +1,233 @@
+//! The `Backend` trait that both the rayon CPU backend and the CUDA backend implement, and the
+//! selection between them (`--backend auto|cpu|cuda`).
+
+pub mod cpu;
+pub mod cuda;
+
+use crate::params::Params;
+use crate::setup::ParticleSet;
+use anyhow::Result;
+use serde::Serialize;
+use std::time::Duration;
+
+/// Particle fields downloaded from a backend, in the backend's current (cell-sorted) order.
+/// `id` is each particle's index in the initial [`ParticleSet`], so backends can be compared.
+#[derive(Clone, Debug, Default)]
+pub struct Snapshot {
+    pub dim: usize,
+    pub time: f64,
+    pub step: u64,
+    pub id: Vec<u32>,
+    pub pos: Vec<f32>,
+    pub vel: Vec<f32>,
+    pub rho: Vec<f32>,
+    pub p: Vec<f32>,
+    pub phase: Vec<u32>,
+}
+
+impl Snapshot {
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+    /// A copy with particles in `id` order.
+    pub fn by_id(&self) -> Snapshot {
+        let d = self.dim;
+        let n = self.len();
+        let mut out = Snapshot { dim: d, time: self.time, step: self.step, ..Default::default() };
+        out.id = (0..n as u32).collect();
+        out.pos = vec![0.0; n * d];
+        out.vel = vec![0.0; n * d];
+        out.rho = vec![0.0; n];
+        out.p = vec![0.0; n];
+        out.phase = vec![0; n];
+        for (k, &id) in self.id.iter().enumerate() {
+            let i = id as usize;
+            out.pos[i * d..(i + 1) * d].copy_from_slice(&self.pos[k * d..(k + 1) * d]);
+            out.vel[i * d..(i + 1) * d].copy_from_slice(&self.vel[k * d..(k + 1) * d]);
+            out.rho[i] = self.rho[k];
+            out.p[i] = self.p[k];
+            out.phase[i] = self.phase[k];
+        }
+        out
+    }
+}
+
+/// Whole-field diagnostics, reduced on the backend.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Diagnostics {
+    /// Simulated time (s).
+    pub t: f64,
+    /// Time step of the last step (s).
+    pub dt: f64,
+    /// Steps taken so far.
+    pub step: u64,
+    /// Kinetic energy sum 1/2 m |v|^2 (J, or J/m in 2D).
+    pub kinetic_energy: f64,
+    /// Largest particle speed (m/s).
+    pub max_speed: f64,
+    /// Largest |rho/rho0 - 1|.
+    pub max_density_dev: f64,
+    /// Mean |rho/rho0 - 1|.
+    pub mean_density_dev: f64,
+    /// Fluid particles.
+    pub particles: u64,
+    /// Particles that crossed a wall during a drift (and were reflected back) since the start.
+    pub wall_crossings: u64,
+    /// Particles with a non-finite position or velocity.
+    pub non_finite: u64,
+}
+
+/// Whole-field statistics shared by both backends (the GPU downloads the fields at output times).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FieldStats {
+    pub kinetic_energy: f64,
+    pub max_speed: f64,
+    pub max_density_dev: f64,
+    pub mean_density_dev: f64,
+    pub non_finite: u64,
+}
+
+/// Reduce interleaved positions and velocities (`dim` components each) and number densities.
+pub fn reduce_fields(dim: usize, pos: &[f32], vel: &[f32], sigma: &[f32], mass: f64, rho0: f64) -> FieldStats {
+    use rayon::prelude::*;
+    let n = sigma.len();
+    let (ke, u2max, devmax, devsum, nonfin) = (0..n)
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|i| {
+            let v = &vel[i * dim..(i + 1) * dim];
+            let x = &pos[i * dim..(i + 1) * dim];
+            let s = sigma[i];
+            let u2: f64 = v.iter().map(|&c| (c as f64) * (c as f64)).sum();
+            let dev = (mass * s as f64 / rho0 - 1.0).abs();
+            let bad = !(v.iter().chain(x.iter()).all(|c| c.is_finite()) && s.is_finite());
+            (0.5 * mass * u2, u2, dev, dev, bad as u64)
+        })
+        .reduce(|| (0.0, 0.0, 0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1.max(b.1), a.2.max(b.2), a.3 + b.3, a.4 + b.4));
+    FieldStats {
+        kinetic_energy: ke,
+        max_speed: u2max.sqrt(),
+        max_density_dev: devmax,
+        mean_density_dev: devsum / n.max(1) as f64,
+        non_finite: nonfin,
+    }
+}
+
+/// Accumulated wall time per stage of the step (the `Counters` of rapier/salva).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Counters {
+    pub steps: u64,
+    pub integrate: Duration,
+    pub sort: Duration,
+    pub cell_ranges: Duration,
+    pub density: Duration,
+    pub forces: Duration,
+    pub reductions: Duration,
+    pub total: Duration,
+}
+
+impl Counters {
+    pub fn stages(&self) -> [(&'static str, Duration); 6] {
+        [
+            ("sort (hash + sort + reorder)", self.sort),
+            ("cell ranges", self.cell_ranges),
+            ("density + EOS", self.density),
+            ("forces", self.forces),
+            ("integration", self.integrate),
+            ("reductions (dt)", self.reductions),
+        ]
+    }
+}
+
+/// Identification of a backend for reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct BackendInfo {
+    /// "cpu" or "cuda".
+    pub kind: String,
+    /// CPU model and thread count, or GPU name.
+    pub device: String,
+    /// Threads per block (CUDA only).
+    pub block_size: Option<u32>,
+    /// Where the kernels came from (CUDA only): "nvcc PTX" or "NVRTC".
+    pub kernels: Option<String>,
+}
+
+/// Time stepping control handed to the backend.
+#[derive(Clone, Copy, Debug)]
+pub struct Stepping {
+    /// Fixed step (s); 0 = adaptive.
+    pub dt_fixed: f64,
+    /// Factors of the adaptive limits.
+    pub limits: crate::physics::timestep::Limits,
+    /// Artificial sound speed (m/s).
+    pub c0: f64,
+}
+
+/// One solver backend: owns the particle state and advances it.
+pub trait Backend {
+    fn info(&self) -> BackendInfo;
+    /// Simulated time (s).
+    fn time(&self) -> f64;
+    /// Steps taken.
+    fn steps(&self) -> u64;
+    /// Advance until `t_target` (landing on it exactly: the last step is shortened) or until
+    /// `max_steps` more steps were taken. Returns the number of steps taken.
+    fn advance(&mut self, t_target: f64, max_steps: u64) -> Result<u64>;
+    /// Download the particle fields.
+    fn snapshot(&mut self) -> Result<Snapshot>;
+    /// Reduce the diagnostics.
+    fn diagnostics(&mut self) -> Result<Diagnostics>;
+    /// Per-stage timers.
+    fn counters(&self) -> Counters;
+    /// Bytes of particle and grid storage held by the backend.
+    fn memory_bytes(&self) -> u64;
+}
+
+/// Which backend the user asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// CUDA when a device is present, else CPU.
+    Auto,
+    Cpu,
+    Cuda,
+}
+
+/// Options that reach the backend constructor.
+#[derive(Clone, Copy, Debug)]
+pub struct BackendOptions {
+    pub choice: BackendChoice,
+    /// Threads per block for the CUDA kernels.
+    pub block_size: u32,
+    /// Time every stage of every step (CUDA: events between stages, no graphs; slower).
+    pub profile: bool,
+}
+
+impl Default for BackendOptions {
+    fn default() -> Self {
+        BackendOptions { choice: BackendChoice::Auto, block_size: 256, profile: false }
+    }
+}
+
+/// Build the selected backend over the initial particle set.
+pub fn create(
+    opts: &BackendOptions,
+    params: &Params,
+    set: &ParticleSet,
+    stepping: Stepping,
+) -> Result<Box<dyn Backend>> {
+    match opts.choice {
+        BackendChoice::Cpu => cpu::create(params, set, stepping),
+        BackendChoice::Cuda => cuda::create(params, set, stepping, opts.block_size, opts.profile),
+        BackendChoice::Auto => {
+            if cuda::device_available() {
+                cuda::create(params, set, stepping, opts.block_size, opts.profile)
+            } else {
+                cpu::create(params, set, stepping)
+            }
+        }
+    }
+}

@@ -1,0 +1,243 @@
+//! Command line: `sphgpu run | validate | info`. `main.rs` is one call into [`main`].
+
+use crate::backend::{BackendChoice, BackendOptions};
+use crate::scene::Scene;
+use crate::solver::{self, RunOptions};
+use crate::validate::cavity;
+use anyhow::{anyhow, bail, Result};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "sphgpu", version, about = "Weakly-compressible multiphase SPH on GPUs and CPUs (Szewc 2014)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub cmd: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a scene (default: the built-in lid-driven cavity at Re = 100, 64 x 64 particles).
+    Run(RunArgs),
+    /// Run a validation case and compare it with its reference; exits non-zero above the bound.
+    Validate(ValidateArgs),
+    /// Print the backends available on this machine.
+    Info(CommonArgs),
+}
+
+/// Threads per block: a multiple of 32 in 32..=1024.
+fn parse_block_size(s: &str) -> std::result::Result<u32, String> {
+    let v: u32 = s.parse().map_err(|_| format!("`{s}` is not a whole number"))?;
+    if !(32..=1024).contains(&v) || v % 32 != 0 {
+        return Err(format!("{v} threads per block: must be a multiple of the warp size 32 between 32 and 1024"));
+    }
+    Ok(v)
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct CommonArgs {
+    /// Backend: auto (CUDA when a GPU is present, else CPU), cpu or cuda.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// CUDA threads per block (multiple of 32, 32..=1024).
+    #[arg(long, default_value_t = 256, value_parser = parse_block_size)]
+    pub block_size: u32,
+    /// Rayon threads for the CPU backend (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Scene file (TOML); see cases/ and docs/scenes.md.
+    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Output folder (default: out/<scene name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scene value by its dotted key path, e.g. --set eos.sound_speed=20 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Shortcut for --set time.t_end=SECONDS.
+    #[arg(long, value_name = "SECONDS")]
+    pub t_end: Option<f64>,
+    /// Shortcut for --set time.dt=SECONDS (0 = adaptive).
+    #[arg(long, value_name = "SECONDS")]
+    pub dt: Option<f64>,
+    /// No progress bar or summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Print per-stage timers at the end.
+    #[arg(short, long)]
+    pub verbose: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    /// Case: cavity-re100, cavity-re1000, cavity-re10000.
+    pub case: String,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Output folder (default: out/validate/<case>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scene value, as for `run`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// A validation case: its scene, Reynolds number and RMS bound (lid-speed units).
+pub struct Case {
+    pub name: &'static str,
+    pub scene: &'static str,
+    pub re: u32,
+    pub bound: f64,
+}
+
+/// The cavity cases and their documented bounds (docs/validation.md).
+pub const CASES: [Case; 3] = [
+    Case { name: "cavity-re100", scene: include_str!("../cases/cavity_re100.toml"), re: 100, bound: 0.02 },
+    Case { name: "cavity-re1000", scene: include_str!("../cases/cavity_re1000.toml"), re: 1000, bound: 0.04 },
+    Case { name: "cavity-re10000", scene: include_str!("../cases/cavity_re10000.toml"), re: 10000, bound: 0.08 },
+];
+
+fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
+    if let Some(t) = c.threads {
+        if t == 0 {
+            bail!("--threads 0: give at least one thread");
+        }
+        // ignore the error when the global pool already exists (library use)
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(t).build_global();
+    }
+    Ok(BackendOptions { choice: c.backend, block_size: c.block_size, profile })
+}
+
+fn run_cmd(a: RunArgs) -> Result<()> {
+    let base = match &a.scene {
+        Some(p) => Scene::load(p)?,
+        None => Scene::default_cavity(),
+    };
+    let mut sets = a.sets.clone();
+    if let Some(t) = a.t_end {
+        sets.push(format!("time.t_end={t}"));
+    }
+    if let Some(dt) = a.dt {
+        sets.push(format!("time.dt={dt}"));
+    }
+    let scene = base.with_overrides(&sets)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let opts = RunOptions {
+        out_dir: Some(out),
+        backend: backend_options(&a.common, a.verbose)?,
+        quiet: a.quiet,
+        verbose: a.verbose,
+    };
+    solver::run(&scene, &opts)?;
+    Ok(())
+}
+
+fn validate_cmd(a: ValidateArgs) -> Result<()> {
+    let case = CASES.iter().find(|c| c.name == a.case).ok_or_else(|| {
+        let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
+        anyhow!("unknown validation case `{}`: choose one of {}", a.case, names.join(", "))
+    })?;
+    let mut scene = Scene::from_toml(case.scene, case.name)?.with_overrides(&a.sets)?;
+    if scene.name.is_empty() {
+        scene.name = case.name.into();
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join(case.name));
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        backend: backend_options(&a.common, false)?,
+        quiet: a.quiet,
+        verbose: false,
+    };
+    let res = solver::run(&scene, &opts)?;
+    let set = crate::setup::particles(&scene)?;
+    let params = crate::setup::params(&scene, set.len())?;
+    let lid = scene.max_wall_speed();
+    let (err, _, _) = cavity::compare(&params, &res.last, lid, case.re)?;
+    cavity::write_profiles(&out, &params, &res.last, lid, case.re, &format!("{} particles", set.len()))?;
+    let record = serde_json::json!({
+        "case": case.name,
+        "errors": err,
+        "bound_rms": case.bound,
+        "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
+        "wall_seconds": res.summary.wall_seconds,
+        "particles": res.summary.particles,
+        "steps": res.summary.steps,
+        "t_end": res.summary.t_end,
+        "backend": res.summary.backend,
+    });
+    crate::output::write_atomic(&out.join("validation.json"), serde_json::to_string_pretty(&record)?.as_bytes())?;
+    println!("case            Re     N        RMS u    max u    RMS v    max v    bound   result");
+    let pass = err.rms_u <= case.bound && err.rms_v <= case.bound;
+    println!(
+        "{:<15} {:<6} {:<8} {:<8.4} {:<8.4} {:<8.4} {:<8.4} {:<7.3} {}",
+        case.name,
+        case.re,
+        res.summary.particles,
+        err.rms_u,
+        err.max_u,
+        err.rms_v,
+        err.max_v,
+        case.bound,
+        if pass { "pass" } else { "FAIL" }
+    );
+    for e in &err.excluded {
+        println!("  left out: {e}");
+    }
+    if !pass {
+        bail!("{}: RMS error above the bound {} (u {:.4}, v {:.4})", case.name, case.bound, err.rms_u, err.rms_v);
+    }
+    Ok(())
+}
+
+fn info_cmd(c: CommonArgs) -> Result<()> {
+    backend_options(&c, false)?;
+    println!("sphgpu {}", env!("CARGO_PKG_VERSION"));
+    println!("cpu backend: {}", crate::backend::cpu::cpu_name());
+    crate::backend::cuda::print_info(c.block_size);
+    Ok(())
+}
+
+/// Parse the command line and run; errors are returned for `main` to print on one line.
+pub fn main_with_args<I, T>(args: I) -> Result<()>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            // --help and --version print and succeed; usage errors print clap's message
+            if e.use_stderr() {
+                let msg = e.to_string();
+                let first = msg.lines().next().unwrap_or("").trim_start_matches("error: ").to_string();
+                bail!("{first} (see `sphgpu --help`)");
+            }
+            let _ = e.print();
+            return Ok(());
+        }
+    };
+    match cli.cmd {
+        Command::Run(a) => run_cmd(a),
+        Command::Validate(a) => validate_cmd(a),
+        Command::Info(c) => info_cmd(c),
+    }
+}
+
+/// The binary's entry: one-line error, exit code 1.
+pub fn main() -> std::process::ExitCode {
+    match main_with_args(std::env::args_os()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            let msg = format!("{e:#}").replace('\n', " ");
+            eprintln!("error: {msg}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,74 @@
+//! The constants of one simulation, as one `#[repr(C)]` plain-old-data struct.
+//!
+//! This is the single source of truth shared by both backends: the CPU backend reads it
+//! directly, the CUDA backend uploads the very same bytes once (the mirror declaration is
+//! `struct Params` in `kernels/common.cuh`; `tests/params_layout.rs` checks both agree).
+//! All quantities are SI: metres, seconds, kilograms, pascals.
+
+use bytemuck::{Pod, Zeroable};
+
+/// Maximum number of phases (fluids) a scene may declare.
+pub const MAX_PHASES: usize = 4;
+
+/// Wall bit for the low side of axis `k` (x_min = bit 0, x_max = bit 1, y_min = bit 2, ...).
+pub const fn wall_bit(axis: usize, high: bool) -> u32 {
+    1 << (2 * axis + high as usize)
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Params {
+    /// Spatial dimension, 2 or 3.
+    pub dim: u32,
+    /// Number of fluid particles.
+    pub n: u32,
+    /// Grid cells along each axis (1 on unused axes).
+    pub ncell: [u32; 3],
+    /// Total number of grid cells.
+    pub ncell_total: u32,
+    /// Bit mask of the box walls that carry ghost (mirror) particles, see [`wall_bit`].
+    pub walls: u32,
+    /// Number of phases in use (1 for single-phase scenes).
+    pub nphase: u32,
+    /// Smoothing length h (m); the kernel support radius is 2h.
+    pub h: f32,
+    /// Kernel support radius 2h (m), also the grid cell size.
+    pub support: f32,
+    /// 1 / cell size (1/m).
+    pub inv_cell: f32,
+    /// Wendland C2 normalisation alpha_d: 7/(4 pi h^2) in 2D, 21/(16 pi h^3) in 3D.
+    pub w_norm: f32,
+    /// Gradient factor -5 alpha_d / h^2: grad_i W_ij = gfac (1 - q/2)^3 r_ij.
+    pub gfac: f32,
+    /// Viscous regulariser eta^2 = (0.01 h)^2 (m^2).
+    pub eta2: f32,
+    /// Background pressure added to the equation of state (Pa).
+    pub p_background: f32,
+    /// Tait exponent gamma (-).
+    pub gamma: f32,
+    /// Lower corner of the box (m).
+    pub box_lo: [f32; 3],
+    /// Upper corner of the box (m).
+    pub box_hi: [f32; 3],
+    /// Body acceleration (m/s^2).
+    pub gravity: [f32; 3],
+    /// Velocity of each wall (m/s), indexed by wall bit number: [x_min, x_max, y_min, y_max, z_min, z_max].
+    pub wall_vel: [[f32; 3]; 6],
+    /// Particle mass of each phase (kg in 3D, kg/m in 2D).
+    pub mass: [f32; MAX_PHASES],
+    /// Reference density of each phase (kg/m^3).
+    pub rho0: [f32; MAX_PHASES],
+    /// Dynamic viscosity of each phase (Pa s).
+    pub mu: [f32; MAX_PHASES],
+    /// Tait stiffness B = c^2 rho0 / gamma of each phase (Pa).
+    pub eos_b: [f32; MAX_PHASES],
+}
+
+impl Params {
+    pub fn dim(&self) -> usize {
+        self.dim as usize
+    }
+    pub fn has_wall(&self, axis: usize, high: bool) -> bool {
+        self.walls & wall_bit(axis, high) != 0
+    }
+}

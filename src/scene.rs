@@ -1,0 +1,470 @@
+//! Scene files: TOML, versioned, every field documented with its unit and default
+//! (the user-facing table is `docs/scenes.md`). Unknown keys are rejected.
+
+use anyhow::{anyhow, bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The scene format version this build reads.
+pub const SCENE_VERSION: u32 = 1;
+
+/// The built-in default scene: the lid-driven cavity at Re = 100 with the paper's N = 4096.
+pub const DEFAULT_SCENE: &str = include_str!("../cases/cavity_re100.toml");
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Scene format version; must be 1.
+    pub version: u32,
+    /// Free-form name used in reports (default: the file stem).
+    #[serde(default)]
+    pub name: String,
+    /// Spatial dimension, 2 or 3 (default 2).
+    #[serde(default = "default_dim")]
+    pub dim: u32,
+    /// The box that holds the fluid.
+    pub domain: Domain,
+    /// Particle lattice and smoothing length.
+    pub particles: Particles,
+    /// Fluids; the first one is phase 0. `[[phase]]` in TOML.
+    #[serde(rename = "phase")]
+    pub phases: Vec<Phase>,
+    /// Regions filled with particles; empty = fill the whole box with phase 0. `[[fill]]` in TOML.
+    #[serde(default)]
+    pub fill: Vec<Fill>,
+    /// Equation of state.
+    #[serde(default)]
+    pub eos: Eos,
+    /// Body acceleration (m/s^2), one entry per axis (default: zero, and the gravity term is skipped).
+    #[serde(default)]
+    pub gravity: Vec<f64>,
+    /// Time stepping.
+    pub time: Time,
+    /// Output files.
+    #[serde(default)]
+    pub output: Output,
+}
+
+fn default_dim() -> u32 {
+    2
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Box side lengths (m), one per axis; the box spans [0, size[k]] on axis k.
+    pub size: Vec<f64>,
+    /// Velocity of each wall (m/s); walls not listed are at rest. All six walls are no-slip.
+    #[serde(default)]
+    pub wall_velocity: WallVelocity,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WallVelocity {
+    #[serde(default)]
+    pub x_min: Vec<f64>,
+    #[serde(default)]
+    pub x_max: Vec<f64>,
+    #[serde(default)]
+    pub y_min: Vec<f64>,
+    #[serde(default)]
+    pub y_max: Vec<f64>,
+    #[serde(default)]
+    pub z_min: Vec<f64>,
+    #[serde(default)]
+    pub z_max: Vec<f64>,
+}
+
+impl WallVelocity {
+    /// Wall velocities in wall-bit order [x_min, x_max, y_min, y_max, z_min, z_max].
+    pub fn ordered(&self) -> [(&'static str, &Vec<f64>); 6] {
+        [
+            ("x_min", &self.x_min),
+            ("x_max", &self.x_max),
+            ("y_min", &self.y_min),
+            ("y_max", &self.y_max),
+            ("z_min", &self.z_min),
+            ("z_max", &self.z_max),
+        ]
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Particles {
+    /// Particles across the box along x; the lattice spacing is dr = size[0] / resolution (m).
+    pub resolution: u32,
+    /// Smoothing length over spacing, h/dr (default 2, the paper's; must be >= 1).
+    #[serde(default = "default_h_over_dr")]
+    pub h_over_dr: f64,
+}
+
+fn default_h_over_dr() -> f64 {
+    2.0
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Phase {
+    /// Name used in output (default "fluid").
+    #[serde(default = "default_phase_name")]
+    pub name: String,
+    /// Reference density rho0 (kg/m^3).
+    pub density: f64,
+    /// Dynamic viscosity mu (Pa s).
+    pub viscosity: f64,
+}
+
+fn default_phase_name() -> String {
+    "fluid".into()
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fill {
+    /// Phase index (0-based) of the particles in this region (default 0).
+    #[serde(default)]
+    pub phase: u32,
+    /// Lower corner of an axis-aligned box region (m).
+    pub min: Vec<f64>,
+    /// Upper corner of an axis-aligned box region (m).
+    pub max: Vec<f64>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Eos {
+    /// Artificial sound speed c0 (m/s); about 10 x the largest flow speed keeps density errors near 1%.
+    #[serde(default = "default_c0")]
+    pub sound_speed: f64,
+    /// Tait exponent gamma (default 7).
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// Background pressure p_b added to the Tait pressure (Pa, default 0).
+    #[serde(default)]
+    pub background_pressure: f64,
+}
+
+fn default_c0() -> f64 {
+    10.0
+}
+fn default_gamma() -> f64 {
+    7.0
+}
+
+impl Default for Eos {
+    fn default() -> Self {
+        Eos { sound_speed: default_c0(), gamma: default_gamma(), background_pressure: 0.0 }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// End time (s).
+    pub t_end: f64,
+    /// Fixed time step (s); 0 (default) = adaptive from the CFL, viscous and force limits.
+    #[serde(default)]
+    pub dt: f64,
+    /// Acoustic CFL factor of the adaptive step (default 0.25).
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Stop early when the relative kinetic-energy change per unit time, |dE/dt| / E, falls
+    /// below this (1/s), checked at output times; 0 (default) = run to t_end.
+    #[serde(default)]
+    pub steady_tol: f64,
+}
+
+fn default_cfl() -> f64 {
+    0.25
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Simulated time between outputs (s); 0 (default) = t_end / 20.
+    #[serde(default)]
+    pub interval: f64,
+    /// Write a VTU particle frame at every output time (default true).
+    #[serde(default = "default_true")]
+    pub vtk: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output { interval: 0.0, vtk: true }
+    }
+}
+
+/// Line and column (1-based) of a byte offset in `text`.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+fn one_line_toml_error(origin: &str, text: &str, e: &toml::de::Error) -> anyhow::Error {
+    let msg = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(sp) => {
+            let (l, c) = line_col(text, sp.start);
+            anyhow!("{origin}: line {l}, column {c}: {msg}")
+        }
+        None => anyhow!("{origin}: {msg}"),
+    }
+}
+
+impl Scene {
+    /// Parse scene text; `origin` names it in error messages.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Scene> {
+        let scene: Scene = toml::from_str(text).map_err(|e| one_line_toml_error(origin, text, &e))?;
+        Ok(scene)
+    }
+
+    /// Read a scene file. The name defaults to the file stem.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                anyhow!("scene file {} not found (list the cases with `ls cases/`)", path.display())
+            } else {
+                anyhow!("cannot read scene file {}: {e}", path.display())
+            }
+        })?;
+        let mut s = Scene::from_toml(&text, &path.display().to_string())?;
+        if s.name.is_empty() {
+            s.name = path.file_stem().map(|x| x.to_string_lossy().into_owned()).unwrap_or_default();
+        }
+        Ok(s)
+    }
+
+    /// The built-in default scene (cavity, Re = 100, 64 x 64 particles).
+    pub fn default_cavity() -> Scene {
+        let mut s = Scene::from_toml(DEFAULT_SCENE, "built-in default").expect("built-in scene parses");
+        if s.name.is_empty() {
+            s.name = "cavity_re100".into();
+        }
+        s
+    }
+
+    /// Apply `key=value` overrides with dotted key paths (`eos.sound_speed=20`, `phase.0.viscosity=0.001`).
+    /// The key must exist in the scene (defaults included); the value is parsed as TOML.
+    pub fn with_overrides(&self, sets: &[String]) -> Result<Scene> {
+        if sets.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut root = toml::Value::try_from(self).context("serialising scene")?;
+        for kv in sets {
+            let (key, val) = kv
+                .split_once('=')
+                .ok_or_else(|| anyhow!("--set {kv}: expected key=value, e.g. --set eos.sound_speed=20"))?;
+            let key = key.trim();
+            let val = val.trim();
+            let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {val}")) {
+                Ok(mut t) => t.remove("v").unwrap(),
+                Err(_) => toml::Value::String(val.to_string()),
+            };
+            let mut cur = &mut root;
+            let parts: Vec<&str> = key.split('.').collect();
+            for (i, part) in parts.iter().enumerate() {
+                let last = i + 1 == parts.len();
+                let next = match cur {
+                    toml::Value::Table(t) => {
+                        let alias = if *part == "phases" { "phase" } else { part };
+                        t.get_mut(alias)
+                    }
+                    toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|ix| a.get_mut(ix)),
+                    _ => None,
+                };
+                let Some(next) = next else {
+                    bail!("--set {kv}: unknown key `{key}` (no `{part}` in the scene; see docs/scenes.md)");
+                };
+                if last {
+                    *next = parsed.clone();
+                    break;
+                }
+                cur = next;
+            }
+        }
+        let text = toml::to_string(&root).context("re-serialising scene")?;
+        Scene::from_toml(&text, "scene after --set").map(|mut s| {
+            s.name.clone_from(&self.name);
+            s
+        })
+    }
+
+    /// Check values for physical and numerical sense. Every message names the key and the fix.
+    pub fn validate(&self) -> Result<()> {
+        if self.version != SCENE_VERSION {
+            bail!("scene version {} is not supported: this build reads version {SCENE_VERSION}", self.version);
+        }
+        if self.dim != 2 && self.dim != 3 {
+            bail!("dim = {}: must be 2 or 3", self.dim);
+        }
+        let d = self.dim as usize;
+        if self.domain.size.len() != d {
+            bail!("domain.size has {} entries but dim = {d}: give one side length per axis", self.domain.size.len());
+        }
+        for (k, &s) in self.domain.size.iter().enumerate() {
+            if !(s > 0.0 && s.is_finite()) {
+                bail!("domain.size[{k}] = {s}: box sides must be positive lengths (m)");
+            }
+        }
+        for (name, v) in self.domain.wall_velocity.ordered() {
+            if !v.is_empty() && v.len() != d {
+                bail!("domain.wall_velocity.{name} has {} entries but dim = {d}", v.len());
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                bail!("domain.wall_velocity.{name} is not finite");
+            }
+        }
+        if d == 2 && (!self.domain.wall_velocity.z_min.is_empty() || !self.domain.wall_velocity.z_max.is_empty()) {
+            bail!("domain.wall_velocity.z_min/z_max given in a 2D scene: remove them or set dim = 3");
+        }
+        if self.particles.resolution == 0 {
+            bail!("particles.resolution = 0: give the number of particles across the box (e.g. 64)");
+        }
+        let dr = self.spacing();
+        for (k, &s) in self.domain.size.iter().enumerate() {
+            let n = s / dr;
+            if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
+                bail!(
+                    "domain.size[{k}] = {s} is not a whole number of particle spacings dr = {dr} (size[0]/resolution): \
+                     change the box or the resolution"
+                );
+            }
+        }
+        let hr = self.particles.h_over_dr;
+        if !(hr >= 1.0 && hr.is_finite()) {
+            bail!("particles.h_over_dr = {hr}: must be >= 1 (the kernel needs neighbours; the paper uses 2)");
+        }
+        if hr > 4.0 {
+            bail!("particles.h_over_dr = {hr}: above 4 the neighbour count explodes; use 1.3 to 3");
+        }
+        if self.phases.is_empty() {
+            bail!("no [[phase]] given: declare at least one fluid with density and viscosity");
+        }
+        if self.phases.len() > crate::params::MAX_PHASES {
+            bail!("{} phases given: at most {} are supported", self.phases.len(), crate::params::MAX_PHASES);
+        }
+        if self.phases.len() > 1 {
+            bail!("{} phases given: multiphase flow is not in this build yet; use one [[phase]]", self.phases.len());
+        }
+        for (i, p) in self.phases.iter().enumerate() {
+            if !(p.density > 0.0 && p.density.is_finite()) {
+                bail!("phase[{i}].density = {}: must be a positive density (kg/m^3)", p.density);
+            }
+            if !(p.viscosity > 0.0 && p.viscosity.is_finite()) {
+                bail!("phase[{i}].viscosity = {}: must be a positive dynamic viscosity (Pa s)", p.viscosity);
+            }
+        }
+        for (i, f) in self.fill.iter().enumerate() {
+            if f.phase as usize >= self.phases.len() {
+                bail!("fill[{i}].phase = {}: only {} phase(s) declared", f.phase, self.phases.len());
+            }
+            if f.min.len() != d || f.max.len() != d {
+                bail!("fill[{i}]: min and max need {d} entries each");
+            }
+            if f.min.iter().zip(&f.max).any(|(a, b)| !(b > a)) {
+                bail!("fill[{i}]: max must exceed min on every axis");
+            }
+        }
+        let e = &self.eos;
+        if !(e.sound_speed > 0.0 && e.sound_speed.is_finite()) {
+            bail!("eos.sound_speed = {}: must be positive (m/s); about 10x the largest flow speed", e.sound_speed);
+        }
+        if !(e.gamma >= 1.0 && e.gamma <= 10.0) {
+            bail!("eos.gamma = {}: must lie in [1, 10] (7 for water)", e.gamma);
+        }
+        if !(e.background_pressure >= 0.0 && e.background_pressure.is_finite()) {
+            bail!("eos.background_pressure = {}: must be >= 0 (Pa)", e.background_pressure);
+        }
+        if !self.gravity.is_empty() && self.gravity.len() != d {
+            bail!("gravity has {} entries but dim = {d}", self.gravity.len());
+        }
+        let t = &self.time;
+        if !(t.t_end > 0.0 && t.t_end.is_finite()) {
+            bail!("time.t_end = {}: must be a positive time (s)", t.t_end);
+        }
+        if !(t.dt >= 0.0 && t.dt.is_finite()) {
+            bail!("time.dt = {}: must be >= 0 (s); 0 selects the adaptive step", t.dt);
+        }
+        if !(t.cfl > 0.0 && t.cfl <= 1.0) {
+            bail!("time.cfl = {}: must lie in (0, 1]", t.cfl);
+        }
+        if !(t.steady_tol >= 0.0) {
+            bail!("time.steady_tol = {}: must be >= 0 (1/s)", t.steady_tol);
+        }
+        if !(self.output.interval >= 0.0 && self.output.interval.is_finite()) {
+            bail!("output.interval = {}: must be >= 0 (s)", self.output.interval);
+        }
+        Ok(())
+    }
+
+    /// Particle spacing dr (m).
+    pub fn spacing(&self) -> f64 {
+        self.domain.size[0] / self.particles.resolution as f64
+    }
+
+    /// Smoothing length h (m).
+    pub fn h(&self) -> f64 {
+        self.spacing() * self.particles.h_over_dr
+    }
+
+    /// Output interval (s), resolving the default.
+    pub fn output_interval(&self) -> f64 {
+        if self.output.interval > 0.0 {
+            self.output.interval
+        } else {
+            self.time.t_end / 20.0
+        }
+    }
+
+    /// Largest wall speed (m/s): the velocity scale of a lid-driven flow.
+    pub fn max_wall_speed(&self) -> f64 {
+        self.domain
+            .wall_velocity
+            .ordered()
+            .iter()
+            .map(|(_, v)| v.iter().map(|x| x * x).sum::<f64>().sqrt())
+            .fold(0.0, f64::max)
+    }
+
+    /// Reynolds number U L rho / mu for a lid-driven scene (U = largest wall speed, L = size[0]).
+    pub fn reynolds(&self) -> f64 {
+        let p = &self.phases[0];
+        self.max_wall_speed() * self.domain.size[0] * p.density / p.viscosity
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn default_scene_is_valid() {
+        let s = Scene::default_cavity();
+        s.validate().unwrap();
+        assert_eq!(s.particles.resolution, 64);
+        assert!((s.reynolds() - 100.0).abs() < 1e-9);
+    }
+    #[test]
+    fn overrides_apply_and_reject_unknown_keys() {
+        let s = Scene::default_cavity();
+        let t = s.with_overrides(&["eos.sound_speed=20".into(), "phase.0.viscosity = 0.001".into()]).unwrap();
+        assert_eq!(t.eos.sound_speed, 20.0);
+        assert_eq!(t.phases[0].viscosity, 0.001);
+        let e = s.with_overrides(&["eos.speed=3".into()]).unwrap_err().to_string();
+        assert!(e.contains("unknown key `eos.speed`"), "{e}");
+    }
+    #[test]
+    fn syntax_error_has_line_and_column() {
+        let e = Scene::from_toml("version = 1\ndim = = 2\n", "x.toml").unwrap_err().to_string();
+        assert!(e.starts_with("x.toml: line 2, column"), "{e}");
+        assert!(!e.contains('\n'));
+    }
+}

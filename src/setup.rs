@@ -1,0 +1,170 @@
+//! Initial particle sets built from the scene (no external case generator).
+//!
+//! Particles sit on a square/cubic lattice of spacing dr at cell centres (i + 1/2) dr, so the
+//! mirror images across each wall continue the lattice exactly. The particle mass is
+//! calibrated so that the summation density of a full-support lattice particle equals rho0
+//! (m = rho0 / sum_lattice W), which starts the run at zero pressure instead of at the few-per-mille
+//! lattice-sum error of the kernel.
+
+use crate::params::{wall_bit, Params, MAX_PHASES};
+use crate::physics::{eos, kernel};
+use crate::scene::Scene;
+use anyhow::{bail, Result};
+
+/// Particles in a dimension-agnostic layout: component k of particle i at `pos[i * dim + k]`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParticleSet {
+    pub dim: usize,
+    pub pos: Vec<f32>,
+    pub vel: Vec<f32>,
+    pub phase: Vec<u32>,
+}
+
+impl ParticleSet {
+    pub fn len(&self) -> usize {
+        self.phase.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.phase.is_empty()
+    }
+}
+
+/// Sum of W over an infinite lattice of spacing `dr` around a lattice point (itself included).
+pub fn lattice_sum(dim: usize, dr: f64, h: f64) -> f64 {
+    let a = kernel::norm(dim, h) as f32;
+    let n = (2.0 * h / dr).ceil() as i64 + 1;
+    let mut s = 0.0f64;
+    let nz = if dim == 3 { n } else { 0 };
+    for i in -n..=n {
+        for j in -n..=n {
+            for k in -nz..=nz {
+                let r2 = ((i * i + j * j + k * k) as f64 * dr * dr) as f32;
+                s += kernel::w(r2, (1.0 / h) as f32, a) as f64;
+            }
+        }
+    }
+    s
+}
+
+/// Fill the scene's regions with lattice particles.
+pub fn particles(scene: &Scene) -> Result<ParticleSet> {
+    let d = scene.dim as usize;
+    let dr = scene.spacing();
+    let n: Vec<usize> = scene.domain.size.iter().map(|s| (s / dr).round() as usize).collect();
+    let mut set = ParticleSet { dim: d, ..Default::default() };
+    let total: usize = n.iter().product();
+    set.pos.reserve(total * d);
+    let nz = if d == 3 { n[2] } else { 1 };
+    for k in 0..nz {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let x = [(i as f64 + 0.5) * dr, (j as f64 + 0.5) * dr, (k as f64 + 0.5) * dr];
+                let phase = if scene.fill.is_empty() {
+                    Some(0)
+                } else {
+                    // later regions win, so a droplet listed after its surroundings overrides them
+                    scene
+                        .fill
+                        .iter()
+                        .rev()
+                        .find(|f| (0..d).all(|a| x[a] >= f.min[a] && x[a] < f.max[a]))
+                        .map(|f| f.phase)
+                };
+                if let Some(ph) = phase {
+                    set.pos.extend(x[..d].iter().map(|&c| c as f32));
+                    set.vel.extend(std::iter::repeat_n(0.0f32, d));
+                    set.phase.push(ph);
+                }
+            }
+        }
+    }
+    if set.is_empty() {
+        bail!("the scene has no fluid particles: every [[fill]] region lies outside the box or is thinner than one spacing dr = {dr}");
+    }
+    if set.len() > u32::MAX as usize / 2 {
+        bail!("{} particles exceed this build's limit of 2^31", set.len());
+    }
+    Ok(set)
+}
+
+/// Build the constants struct for a validated scene.
+pub fn params(scene: &Scene, n: usize) -> Result<Params> {
+    let d = scene.dim as usize;
+    let h = scene.h();
+    let dr = scene.spacing();
+    let support = 2.0 * h;
+    let mut p = bytemuck::Zeroable::zeroed();
+    let p: &mut Params = &mut p;
+    p.dim = d as u32;
+    p.n = n as u32;
+    let mut ncell = [1u32; 3];
+    for k in 0..d {
+        let side = scene.domain.size[k];
+        if side < 2.0 * support {
+            bail!(
+                "domain.size[{k}] = {side} is smaller than two kernel supports (4h = {:.4}): raise the resolution or lower h_over_dr",
+                2.0 * support
+            );
+        }
+        ncell[k] = (side / support).ceil() as u32;
+        p.box_hi[k] = side as f32;
+    }
+    let total = ncell.iter().map(|&c| c as u64).product::<u64>();
+    if total > u32::MAX as u64 / 2 {
+        bail!("the grid would need {total} cells: the box is too large for the smoothing length");
+    }
+    p.ncell = ncell;
+    p.ncell_total = total as u32;
+    for k in 0..d {
+        p.walls |= wall_bit(k, false) | wall_bit(k, true);
+    }
+    p.nphase = scene.phases.len() as u32;
+    p.h = h as f32;
+    p.support = support as f32;
+    p.inv_cell = (1.0 / support) as f32;
+    let a = kernel::norm(d, h);
+    p.w_norm = a as f32;
+    p.gfac = (-5.0 * a / (h * h)) as f32;
+    p.eta2 = ((0.01 * h) * (0.01 * h)) as f32;
+    p.p_background = scene.eos.background_pressure as f32;
+    p.gamma = scene.eos.gamma as f32;
+    for (k, g) in scene.gravity.iter().enumerate() {
+        p.gravity[k] = *g as f32;
+    }
+    for (w, (_, v)) in scene.domain.wall_velocity.ordered().iter().enumerate() {
+        for (k, x) in v.iter().enumerate() {
+            p.wall_vel[w][k] = *x as f32;
+        }
+    }
+    let sigma0 = lattice_sum(d, dr, h);
+    for (i, ph) in scene.phases.iter().enumerate().take(MAX_PHASES) {
+        p.rho0[i] = ph.density as f32;
+        p.mass[i] = (ph.density / sigma0) as f32;
+        p.mu[i] = ph.viscosity as f32;
+        p.eos_b[i] = eos::tait_b(scene.eos.sound_speed, ph.density, scene.eos.gamma) as f32;
+    }
+    Ok(*p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn lattice_sum_is_close_to_inverse_cell_volume() {
+        let dr = 0.01;
+        for (dim, tol) in [(2usize, 5e-3), (3, 5e-3)] {
+            let s = lattice_sum(dim, dr, 2.0 * dr) * dr.powi(dim as i32);
+            assert!((s - 1.0).abs() < tol, "dim {dim}: {s}");
+        }
+    }
+    #[test]
+    fn cavity_particles_and_params() {
+        let s = crate::scene::Scene::default_cavity();
+        let set = particles(&s).unwrap();
+        assert_eq!(set.len(), 4096);
+        let p = params(&s, set.len()).unwrap();
+        assert_eq!(p.ncell, [16, 16, 1]);
+        assert_eq!(p.wall_vel[3], [1.0, 0.0, 0.0]);
+        assert_eq!(p.walls, 0b1111);
+    }
+}

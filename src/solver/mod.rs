@@ -1,0 +1,224 @@
+//! The run loop: scene -> particles -> backend -> output times -> files.
+//!
+//! One step (both backends), kick-drift-kick leapfrog (velocity Verlet), one force evaluation:
+//! 1. kick + drift:   v += dt/2 a;  x += dt v          (particles crossing a wall are reflected and counted)
+//! 2. sort:           cell hash, sort by cell, reorder x, v, id
+//! 3. cell ranges:    start/end of every cell in the sorted order
+//! 4. density:        sigma_i = sum_j W_ij (ghost images included), rho = m sigma, p = Tait(rho)
+//! 5. forces:         Hu & Adams pressure + viscous forces, + gravity -> a
+//! 6. kick:           v += dt/2 a
+//! 7. reductions:     max |v|, max |a| -> next adaptive dt
+
+use crate::backend::{self, Backend, BackendOptions, Diagnostics, Snapshot, Stepping};
+use crate::output::{self, csv, report::RunSummary, vtk};
+use crate::physics::timestep::{self, Limits};
+use crate::scene::Scene;
+use crate::setup;
+use anyhow::{bail, Result};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// How to run a scene.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Output folder; None = write nothing.
+    pub out_dir: Option<PathBuf>,
+    pub backend: BackendOptions,
+    /// No progress bar, no summary lines.
+    pub quiet: bool,
+    /// Print per-stage timers at the end.
+    pub verbose: bool,
+}
+
+/// What a run produced.
+pub struct RunResult {
+    pub history: Vec<Diagnostics>,
+    pub last: Snapshot,
+    pub summary: RunSummary,
+}
+
+/// Time-stepping control of a scene.
+pub fn stepping(scene: &Scene) -> Stepping {
+    Stepping {
+        dt_fixed: scene.time.dt,
+        limits: Limits { cfl: scene.time.cfl, ..Limits::default() },
+        c0: scene.eos.sound_speed,
+    }
+}
+
+/// Reject a fixed time step above the stability limits before running.
+fn check_fixed_dt(scene: &Scene) -> Result<()> {
+    if scene.time.dt <= 0.0 {
+        return Ok(());
+    }
+    let umax = scene.max_wall_speed();
+    let nu = scene.phases.iter().map(|p| p.viscosity / p.density).fold(0.0, f64::max);
+    let c = timestep::candidates(&Limits::default(), scene.h(), scene.eos.sound_speed, umax, nu, 0.0);
+    if scene.time.dt > 2.0 * c.min() {
+        bail!(
+            "time.dt = {:e} s is {:.1}x the {} limit {:e} s: the run would blow up; lower dt or set time.dt = 0 (adaptive)",
+            scene.time.dt,
+            scene.time.dt / c.min(),
+            c.binding(),
+            c.min()
+        );
+    }
+    Ok(())
+}
+
+/// Build the backend for a scene (validated here).
+pub fn build(scene: &Scene, opts: &BackendOptions) -> Result<Box<dyn Backend>> {
+    scene.validate()?;
+    check_fixed_dt(scene)?;
+    let set = setup::particles(scene)?;
+    let params = setup::params(scene, set.len())?;
+    backend::create(opts, &params, &set, stepping(scene))
+}
+
+/// Run a scene to its end time (or to steady state) and write the outputs.
+pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
+    scene.validate()?;
+    if let Some(dir) = &opts.out_dir {
+        output::prepare_dir(dir)?;
+    }
+    let mut be = build(scene, &opts.backend)?;
+    let info = be.info();
+    let interval = scene.output_interval();
+    let t_end = scene.time.t_end;
+    let n_out = (t_end / interval - 1e-9).ceil() as usize;
+    let show = !opts.quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {percent:>3}% t={msg} elapsed {elapsed_precise} eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    if !opts.quiet {
+        eprintln!(
+            "sphgpu: {} ({}D, {} particles, h = {:.5} m) on {} [{}]",
+            scene.name,
+            scene.dim,
+            be.diagnostics()?.particles,
+            scene.h(),
+            info.kind,
+            info.device
+        );
+    }
+    let mut history = vec![be.diagnostics()?];
+    let mut frames: Vec<(f64, String)> = Vec::new();
+    let write_frame = |be: &mut Box<dyn Backend>, frames: &mut Vec<(f64, String)>, k: usize| -> Result<()> {
+        if let Some(dir) = &opts.out_dir {
+            if scene.output.vtk {
+                let snap = be.snapshot()?;
+                let name = format!("frame_{k:05}.vtu");
+                vtk::write_vtu(&dir.join(&name), &snap)?;
+                frames.push((snap.time, name));
+                vtk::write_pvd(&dir.join("particles.pvd"), frames)?;
+            }
+        }
+        Ok(())
+    };
+    write_frame(&mut be, &mut frames, 0)?;
+    let wall0 = Instant::now();
+    let mut steady = false;
+    let mut stop_reason = "t_end reached".to_string();
+    for k in 1..=n_out {
+        let t_target = (k as f64 * interval).min(t_end);
+        be.advance(t_target, u64::MAX)?;
+        let d = be.diagnostics()?;
+        if d.non_finite > 0 {
+            if let Some(dir) = &opts.out_dir {
+                std::fs::write(dir.join("diagnostics.csv"), csv::diagnostics_table(&history))?;
+            }
+            bail!(
+                "run diverged: {} particles have non-finite position or velocity at t = {:.6} s (step {}); \
+                 the last good state is the frame at t = {:.6} s. Lower time.dt or time.cfl, or raise eos.sound_speed",
+                d.non_finite,
+                d.t,
+                d.step,
+                history.last().map_or(0.0, |h| h.t)
+            );
+        }
+        let prev = *history.last().unwrap();
+        history.push(d);
+        write_frame(&mut be, &mut frames, k)?;
+        if let Some(dir) = &opts.out_dir {
+            output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
+        }
+        if let Some(b) = &bar {
+            let sps = d.step as f64 / wall0.elapsed().as_secs_f64().max(1e-9);
+            b.set_position((1000.0 * d.t / t_end) as u64);
+            b.set_message(format!("{:.4}/{:.4} s, {:.0} steps/s", d.t, t_end, sps));
+        }
+        if scene.time.steady_tol > 0.0 && d.kinetic_energy > 0.0 {
+            let rate = ((d.kinetic_energy - prev.kinetic_energy) / (d.t - prev.t)).abs() / d.kinetic_energy;
+            if rate < scene.time.steady_tol {
+                steady = true;
+                stop_reason = format!(
+                    "steady state: |dE/dt|/E = {rate:.2e} 1/s < {:.1e} at t = {:.4} s",
+                    scene.time.steady_tol, d.t
+                );
+                break;
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let wall = wall0.elapsed().as_secs_f64();
+    let last_d = *history.last().unwrap();
+    let counters = be.counters();
+    let steps = be.steps();
+    let summary = RunSummary {
+        sphgpu_version: env!("CARGO_PKG_VERSION").into(),
+        scene: scene.name.clone(),
+        dim: scene.dim as usize,
+        particles: last_d.particles,
+        backend: info,
+        steps,
+        t_end: last_d.t,
+        wall_seconds: wall,
+        ms_per_step: 1e3 * wall / steps.max(1) as f64,
+        particle_steps_per_second: last_d.particles as f64 * steps as f64 / wall.max(1e-12),
+        memory_bytes: be.memory_bytes(),
+        steady_state_reached: steady,
+        stop_reason,
+        final_diagnostics: last_d,
+        counters,
+    };
+    if let Some(dir) = &opts.out_dir {
+        output::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    }
+    if !opts.quiet {
+        eprintln!(
+            "sphgpu: {} steps to t = {:.4} s in {:.2} s ({:.3} ms/step, {:.3e} particle-steps/s); {}",
+            steps, last_d.t, wall, summary.ms_per_step, summary.particle_steps_per_second, summary.stop_reason
+        );
+        if let Some(dir) = &opts.out_dir {
+            eprintln!("sphgpu: output in {}", dir.display());
+        }
+    }
+    if opts.verbose {
+        print_counters(&counters);
+    }
+    let last = be.snapshot()?;
+    Ok(RunResult { history, last, summary })
+}
+
+/// Per-stage timer table.
+pub fn print_counters(c: &crate::backend::Counters) {
+    let total = c.total.as_secs_f64().max(1e-12);
+    eprintln!("stage                          total s   ms/step   share");
+    for (name, d) in c.stages() {
+        let s = d.as_secs_f64();
+        eprintln!("{name:<30} {s:>8.3} {:>9.4} {:>6.1}%", 1e3 * s / c.steps.max(1) as f64, 100.0 * s / total);
+    }
+    eprintln!("{:<30} {total:>8.3} {:>9.4}", "whole step", 1e3 * total / c.steps.max(1) as f64);
+}

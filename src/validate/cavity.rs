@@ -1,0 +1,166 @@
+//! Lid-driven cavity against Ghia, Ghia & Shin (1982), Tables I and II.
+//!
+//! Profiles: u on the vertical centre line x = L/2 and v on the horizontal centre line y = L/2,
+//! by SPH (Shepard) interpolation of the particle velocities with wall ghosts included
+//! ([`super::interp`]), in lid-speed units. Errors are taken at Ghia's interior stations; the wall
+//! stations (u = 0 and 1, v = 0) hold by construction of the ghosts and are left out, as are
+//! the table entries flagged as probable misprints in `data/ghia1982_*.csv`.
+
+use super::interp;
+use crate::backend::Snapshot;
+use crate::output::{self, csv, plots};
+use crate::params::Params;
+use anyhow::{anyhow, bail, Result};
+use serde::Serialize;
+use std::path::Path;
+
+const GHIA_U: &str = include_str!("../../data/ghia1982_u_vertical_centerline.csv");
+const GHIA_V: &str = include_str!("../../data/ghia1982_v_horizontal_centerline.csv");
+
+/// Ghia entries treated as misprints (Re, profile, coordinate): see the data files' headers.
+pub const MISPRINTS: [(u32, char, f64); 3] = [(3200, 'u', 0.4531), (10000, 'u', 0.5), (400, 'v', 0.9063)];
+
+/// One profile of Ghia's table for one Reynolds number: (coordinate, velocity) pairs.
+#[derive(Clone, Debug, Serialize)]
+pub struct GhiaProfile {
+    pub re: u32,
+    pub points: Vec<(f64, f64)>,
+    /// Entries left out of the error norms, with the reason.
+    pub excluded: Vec<String>,
+}
+
+fn parse_table(text: &str, re: u32, which: char) -> Result<GhiaProfile> {
+    let mut lines = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+    let header = lines.next().ok_or_else(|| anyhow!("Ghia table is empty"))?;
+    let col = header
+        .split(',')
+        .position(|h| h.trim() == format!("Re{re}"))
+        .ok_or_else(|| anyhow!("Ghia et al. tabulate Re 100, 400, 1000, 3200, 5000, 7500, 10000; no Re {re}"))?;
+    let mut points = Vec::new();
+    let mut excluded = Vec::new();
+    for l in lines {
+        let f: Vec<f64> = l.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>()?;
+        let (c, v) = (f[0], f[col]);
+        if MISPRINTS.iter().any(|&(r, w, x)| r == re && w == which && (x - c).abs() < 1e-4) {
+            excluded.push(format!("{which}({c:.4}) = {v} at Re {re}: probable misprint in the published table"));
+            continue;
+        }
+        points.push((c, v));
+    }
+    Ok(GhiaProfile { re, points, excluded })
+}
+
+/// Ghia's u(y) on x = 0.5 for Reynolds number `re`.
+pub fn ghia_u(re: u32) -> Result<GhiaProfile> {
+    parse_table(GHIA_U, re, 'u')
+}
+
+/// Ghia's v(x) on y = 0.5 for Reynolds number `re`.
+pub fn ghia_v(re: u32) -> Result<GhiaProfile> {
+    parse_table(GHIA_V, re, 'v')
+}
+
+/// Error figures of one cavity run, in lid-speed units.
+#[derive(Clone, Debug, Serialize)]
+pub struct CavityErrors {
+    pub re: u32,
+    pub rms_u: f64,
+    pub max_u: f64,
+    pub rms_v: f64,
+    pub max_v: f64,
+    /// Interior stations compared per profile.
+    pub stations_u: usize,
+    pub stations_v: usize,
+    pub excluded: Vec<String>,
+}
+
+/// (coordinate, velocity) samples of one profile.
+pub type Profile = Vec<(f64, f64)>;
+
+/// Interpolated centre-line profiles: u(y) at x = L/2 and v(x) at y = L/2, sampled at `coords`
+/// (fractions of the side), in lid-speed units.
+pub fn profiles(p: &Params, s: &Snapshot, lid_speed: f64, coords: &[f64]) -> (Profile, Profile) {
+    let lx = p.box_hi[0] as f64;
+    let ly = p.box_hi[1] as f64;
+    let mid = |k: usize| if s.dim == 3 { 0.5 * p.box_hi[k] as f64 } else { 0.0 };
+    let pu: Vec<[f64; 3]> = coords.iter().map(|&c| [0.5 * lx, c * ly, mid(2)]).collect();
+    let pv: Vec<[f64; 3]> = coords.iter().map(|&c| [c * lx, 0.5 * ly, mid(2)]).collect();
+    let u = interp::velocity_at(p, s, &pu);
+    let v = interp::velocity_at(p, s, &pv);
+    (
+        coords.iter().zip(&u).map(|(&c, u)| (c, u[0] / lid_speed)).collect(),
+        coords.iter().zip(&v).map(|(&c, v)| (c, v[1] / lid_speed)).collect(),
+    )
+}
+
+fn norms(reference: &[(f64, f64)], got: &[(f64, f64)]) -> (f64, f64, usize) {
+    let mut s2 = 0.0;
+    let mut mx = 0.0f64;
+    let mut n = 0;
+    for (&(c, r), &(_, g)) in reference.iter().zip(got) {
+        if c <= 1e-9 || c >= 1.0 - 1e-9 {
+            continue; // wall stations: exact by construction
+        }
+        let e = g - r;
+        s2 += e * e;
+        mx = mx.max(e.abs());
+        n += 1;
+    }
+    ((s2 / n.max(1) as f64).sqrt(), mx, n)
+}
+
+/// Compare a snapshot with Ghia's tables.
+pub fn compare(p: &Params, s: &Snapshot, lid_speed: f64, re: u32) -> Result<(CavityErrors, Profile, Profile)> {
+    let gu = ghia_u(re)?;
+    let gv = ghia_v(re)?;
+    let cu: Vec<f64> = gu.points.iter().map(|x| x.0).collect();
+    let cv: Vec<f64> = gv.points.iter().map(|x| x.0).collect();
+    let (su, _) = profiles(p, s, lid_speed, &cu);
+    let (_, sv) = profiles(p, s, lid_speed, &cv);
+    if su.iter().chain(&sv).any(|x| !x.1.is_finite()) {
+        bail!("centre-line interpolation found no particles near a station: the particle field has voids");
+    }
+    let (rms_u, max_u, nu) = norms(&gu.points, &su);
+    let (rms_v, max_v, nv) = norms(&gv.points, &sv);
+    let mut excluded = gu.excluded.clone();
+    excluded.extend(gv.excluded.iter().cloned());
+    Ok((CavityErrors { re, rms_u, max_u, rms_v, max_v, stations_u: nu, stations_v: nv, excluded }, su, sv))
+}
+
+/// Write the profile CSV (fine sampling) and the Figure-5 style PNG against Ghia's points.
+pub fn write_profiles(dir: &Path, p: &Params, s: &Snapshot, lid_speed: f64, re: u32, label: &str) -> Result<()> {
+    let fine: Vec<f64> = (0..=100).map(|i| i as f64 / 100.0).collect();
+    let (u, v) = profiles(p, s, lid_speed, &fine);
+    let rows: Vec<Vec<f64>> = fine.iter().enumerate().map(|(i, &c)| vec![c, u[i].1, v[i].1]).collect();
+    output::write_atomic(
+        &dir.join("profiles.csv"),
+        csv::table(&["coord", "u_at_x0.5", "v_at_y0.5"], &rows).as_bytes(),
+    )?;
+    let gu = ghia_u(re)?;
+    let gv = ghia_v(re)?;
+    let chart = |title: &str, xl: &str, yl: &str, sim: Vec<(f64, f64)>, ghia: Vec<(f64, f64)>| plots::Chart {
+        title: title.into(),
+        x_label: xl.into(),
+        y_label: yl.into(),
+        log_x: false,
+        log_y: false,
+        x_range: None,
+        y_range: None,
+        series: vec![
+            plots::Series { label: format!("sphgpu {label}"), points: sim, style: plots::Style::Line },
+            plots::Series { label: "Ghia et al. 1982".into(), points: ghia, style: plots::Style::Points },
+        ],
+    };
+    let cu = chart(
+        &format!("u on x = 0.5, Re = {re}"),
+        "y / L",
+        "u / U",
+        u.iter().map(|&(c, x)| (x, c)).collect(),
+        gu.points.iter().map(|&(c, x)| (x, c)).collect(),
+    );
+    let cv = chart(&format!("v on y = 0.5, Re = {re}"), "x / L", "v / U", v, gv.points.clone());
+    // u(y) is drawn with y vertical, as in Ghia's and the paper's figures
+    let mut cu = cu;
+    std::mem::swap(&mut cu.x_label, &mut cu.y_label);
+    plots::panels(&dir.join("profiles.png"), &[cu, cv])
+}

@@ -1,0 +1,86 @@
+//! SPH (Shepard-normalised) interpolation of particle velocities at arbitrary points, with the
+//! wall ghost images included, so values at and near walls honour the no-slip condition:
+//! u(x) = sum_j V_j u_j W(x - x_j) / sum_j V_j W(x - x_j), V_j = m_j / rho_j.
+
+use crate::backend::Snapshot;
+use crate::params::Params;
+use crate::physics::kernel;
+
+/// Interpolated velocity (dim components) at each point; NaN where no particle is within 2h.
+pub fn velocity_at(p: &Params, s: &Snapshot, points: &[[f64; 3]]) -> Vec<Vec<f64>> {
+    let d = s.dim;
+    let h = p.h as f64;
+    let sup2 = (2.0 * h) * (2.0 * h);
+    let norm = p.w_norm;
+    let inv_h = 1.0 / p.h;
+    let mass = p.mass[0] as f64;
+    points
+        .iter()
+        .map(|x| {
+            let mut num = vec![0.0f64; d];
+            let mut den = 0.0f64;
+            // mirror masks the point needs (walls within 2h of it)
+            let mut near = 0u32;
+            for k in 0..d {
+                if x[k] - (p.box_lo[k] as f64) < 2.0 * h {
+                    near |= 1 << (2 * k);
+                }
+                if (p.box_hi[k] as f64) - x[k] < 2.0 * h {
+                    near |= 1 << (2 * k + 1);
+                }
+            }
+            near &= p.walls;
+            for j in 0..s.len() {
+                let vol = mass / s.rho[j] as f64;
+                let xj = &s.pos[j * d..(j + 1) * d];
+                let vj = &s.vel[j * d..(j + 1) * d];
+                let mut sub = near;
+                loop {
+                    // sub == near first, then every subset down to 0 (the real particle)
+                    let valid = sub & (sub >> 1) & 0b01_0101 == 0;
+                    if valid {
+                        let mut r2 = 0.0f64;
+                        let mut y = [0.0f64; 3];
+                        for k in 0..d {
+                            y[k] = xj[k] as f64;
+                            if sub & (1 << (2 * k)) != 0 {
+                                y[k] = 2.0 * p.box_lo[k] as f64 - y[k];
+                            } else if sub & (1 << (2 * k + 1)) != 0 {
+                                y[k] = 2.0 * p.box_hi[k] as f64 - y[k];
+                            }
+                            r2 += (x[k] - y[k]) * (x[k] - y[k]);
+                        }
+                        if r2 < sup2 {
+                            let w = kernel::w(r2 as f32, inv_h, norm) as f64 * vol;
+                            // ghost velocity: 2 * mean wall velocity - v_j
+                            let cnt = sub.count_ones() as f64;
+                            for k in 0..d {
+                                let mut u = vj[k] as f64;
+                                if sub != 0 {
+                                    let mut uw = 0.0;
+                                    for b in 0..6 {
+                                        if sub & (1 << b) != 0 {
+                                            uw += p.wall_vel[b][k] as f64;
+                                        }
+                                    }
+                                    u = 2.0 * uw / cnt - u;
+                                }
+                                num[k] += w * u;
+                            }
+                            den += w;
+                        }
+                    }
+                    if sub == 0 {
+                        break;
+                    }
+                    sub = (sub - 1) & near;
+                }
+            }
+            if den > 0.0 {
+                num.iter().map(|v| v / den).collect()
+            } else {
+                vec![f64::NAN; d]
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,4 @@
+//! Validation cases: each returns numbers (error norms against a reference), never just prints.
+
+pub mod cavity;
+pub mod interp;

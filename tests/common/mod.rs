@@ -1,0 +1,41 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use sphgpu::backend::{BackendChoice, BackendOptions};
+
+/// Options for `choice`, or None (with the reason printed) when that backend cannot run here.
+/// With SPHGPU_REQUIRE_GPU=1 (set on the GPU machine) a missing GPU fails instead of skipping.
+pub fn backend(choice: BackendChoice) -> Option<BackendOptions> {
+    if choice == BackendChoice::Cuda && !sphgpu::backend::cuda::device_available() {
+        assert!(
+            std::env::var_os("SPHGPU_REQUIRE_GPU").is_none(),
+            "SPHGPU_REQUIRE_GPU is set but no CUDA device is usable"
+        );
+        eprintln!("skipped: no CUDA device on this machine");
+        return None;
+    }
+    let block_size = std::env::var("SPHGPU_BLOCK_SIZE").ok().and_then(|s| s.parse().ok()).unwrap_or(256);
+    Some(BackendOptions { choice, block_size, profile: false })
+}
+
+/// Expand one test body per backend: `per_backend!(name, |opts| { ... });`
+#[macro_export]
+macro_rules! per_backend {
+    ($name:ident, $body:expr) => {
+        mod $name {
+            use super::*;
+            #[test]
+            fn cpu() {
+                if let Some(o) = common::backend(sphgpu::backend::BackendChoice::Cpu) {
+                    ($body)(o)
+                }
+            }
+            #[test]
+            fn cuda() {
+                if let Some(o) = common::backend(sphgpu::backend::BackendChoice::Cuda) {
+                    ($body)(o)
+                }
+            }
+        }
+    };
+}

@@ -1,0 +1,35 @@
+//! Every kernels/*.cu file compiles with NVRTC for sm_80 and sm_90 (no GPU needed).
+//! `.ci/run` installs NVRTC from PyPI and sets SPHGPU_REQUIRE_NVRTC=1, so in CI a missing
+//! library fails the test instead of skipping it.
+
+#[test]
+fn every_kernel_compiles_with_nvrtc_for_sm80_and_sm90() {
+    // SAFETY: only probes whether the shared library can be opened.
+    let present = unsafe { cudarc::nvrtc::sys::is_culib_present() };
+    if !present {
+        assert!(
+            std::env::var_os("SPHGPU_REQUIRE_NVRTC").is_none(),
+            "SPHGPU_REQUIRE_NVRTC is set but libnvrtc was not found on LD_LIBRARY_PATH"
+        );
+        eprintln!("skipped: libnvrtc not found (pip install nvidia-cuda-nvrtc-cu12; see .ci/run)");
+        return;
+    }
+    for arch in ["compute_80", "compute_90"] {
+        let mods = sphgpu::backend::cuda::compile_all_nvrtc(arch).unwrap_or_else(|e| panic!("{e:#}"));
+        assert_eq!(mods.len(), 3);
+        for (name, len) in mods {
+            assert!(len > 1000, "{name} for {arch}: PTX only {len} bytes");
+        }
+    }
+}
+
+#[test]
+fn every_entry_point_exists_for_both_dimensions() {
+    let all: String = sphgpu::backend::cuda::MODULES.iter().map(|m| m.1).collect();
+    for stage in ["kick_drift", "cell_ranges_reorder", "density", "forces"] {
+        for d in ["2d", "3d"] {
+            let sig = format!("extern \"C\" __global__ void {stage}_{d}(");
+            assert!(all.contains(&sig), "missing {sig}");
+        }
+    }
+}
