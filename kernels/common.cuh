@@ -24,6 +24,8 @@ struct StepState {
     unsigned umax2;    // max |v|^2 of the step, as float bits (non-negative floats order as ints)
     unsigned amax2;    // max |a|^2
     unsigned crossings;
+    unsigned tiles_done;   // last-block counters of the fused reductions (reset by the last block)
+    unsigned blocks_done;
     unsigned pad;
 };
 
@@ -111,9 +113,11 @@ __device__ __forceinline__ float twice_wall_vel(const Params& P, unsigned s, int
 
 // Visit every real neighbour j of x_i and every ghost image of j within the support:
 // f(j, r_ij, r2, mask). Rows of up to three x-adjacent cells are one CSR index range.
+// `lane` and `tpp`: the candidates of a row are split over a group of tpp threads (tpp = 1 for
+// large N; up to 32 for small N, where one thread per particle leaves most of the GPU idle).
 template <int D, typename F>
 __device__ __forceinline__ void for_each_neighbour(const Params& P, const float* const* x, const unsigned* cell_start,
-                                                   const float* xi, F&& f) {
+                                                   const float* xi, unsigned lane, unsigned tpp, F&& f) {
     unsigned near = near_walls<D>(P, xi);
     int c[3];
     cell_coord<D>(P, xi, c);
@@ -128,12 +132,12 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
         unsigned h0 = cell_hash<D>(P, nc);
         unsigned h1 = h0 + (unsigned)(xhi - xlo);
         unsigned jb = cell_start[h0], je = cell_start[h1 + 1];
-        for (unsigned j = jb; j < je; ++j) {
+        for (unsigned j = jb + lane; j < je; j += tpp) {
             float xj[D], r[D];
             float r2 = 0.0f;
 #pragma unroll
             for (int k = 0; k < D; ++k) {
-                xj[k] = x[k][j];
+                xj[k] = __ldg(&x[k][j]);
                 r[k] = xi[k] - xj[k];
                 r2 += r[k] * r[k];
             }
@@ -156,4 +160,113 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
             }
         }
     }
+}
+
+// ---- radix sort building blocks (4-bit digits, one key per thread, tile = block) ----
+#define RADIX 16
+#define MAX_WARPS 32
+
+// Stable rank of each key's digit within its tile; digit RADIX marks "no key". Fills
+// tile_count[RADIX] in shared memory. Every thread of the block must call it.
+__device__ __forceinline__ unsigned tile_rank(unsigned digit, unsigned (*warp_cnt)[RADIX], unsigned* tile_count) {
+    unsigned lane = threadIdx.x & 31u, warp = threadIdx.x >> 5;
+    unsigned nwarps = (blockDim.x + 31u) >> 5;
+    unsigned lt = (1u << lane) - 1u;
+    unsigned my_rank = 0;
+#pragma unroll
+    for (unsigned b = 0; b < RADIX; ++b) {
+        unsigned m = __ballot_sync(SPH_FULL_MASK, digit == b);
+        if (digit == b) my_rank = __popc(m & lt);
+        if (lane == 0) warp_cnt[warp][b] = __popc(m);
+    }
+    __syncthreads();
+    if (threadIdx.x < RADIX) {
+        unsigned b = threadIdx.x, run = 0;
+        for (unsigned w = 0; w < nwarps; ++w) {
+            unsigned c = warp_cnt[w][b];
+            warp_cnt[w][b] = run;
+            run += c;
+        }
+        tile_count[b] = run;
+    }
+    __syncthreads();
+    return digit < RADIX ? warp_cnt[warp][digit] + my_rank : 0u;
+}
+
+// In-place exclusive scan of hist[0..m) by the whole block (part: blockDim.x shared words).
+// Loads bypass L1 (__ldcg) so the last block of a grid sees the other blocks' counts.
+__device__ __forceinline__ void block_exclusive_scan(unsigned* hist, unsigned m, unsigned* part) {
+    unsigned t = threadIdx.x, nt = blockDim.x;
+    unsigned chunk = (m + nt - 1) / nt;
+    unsigned b = min(t * chunk, m), e = min(b + chunk, m);
+    unsigned s = 0;
+    for (unsigned k = b; k < e; ++k) s += __ldcg(&hist[k]);
+    part[t] = s;
+    __syncthreads();
+    for (unsigned off = 1; off < nt; off <<= 1) {
+        unsigned v = t >= off ? part[t - off] : 0u;
+        __syncthreads();
+        part[t] += v;
+        __syncthreads();
+    }
+    unsigned run = part[t] - s;
+    for (unsigned k = b; k < e; ++k) {
+        unsigned c = __ldcg(&hist[k]);
+        hist[k] = run;
+        run += c;
+    }
+}
+
+// Write the tile's digit counts; with `fuse_scan`, the last tile to finish scans the whole table
+// (saves a launch when the table is small).
+__device__ __forceinline__ void tile_histogram_out(const unsigned* tile_count, unsigned* hist, unsigned m,
+                                                   unsigned fuse_scan, unsigned* tiles_done, unsigned* part) {
+    if (threadIdx.x < RADIX) {
+        hist[threadIdx.x * gridDim.x + blockIdx.x] = tile_count[threadIdx.x];
+        __threadfence();  // visible to the last tile before it counts this one as done
+    }
+    if (!fuse_scan) return;
+    __shared__ bool last;
+    __syncthreads();
+    if (threadIdx.x == 0) last = atomicAdd(tiles_done, 1u) == gridDim.x - 1;
+    __syncthreads();
+    if (!last) return;
+    __threadfence();
+    block_exclusive_scan(hist, m, part);
+    if (threadIdx.x == 0) *tiles_done = 0u;
+}
+
+// ---- time-step control (the CPU backend's rules, on the device) ----
+
+// Shorten the step so that it lands on t_target; 0 once there (later steps are no-ops).
+__device__ __forceinline__ void clip_dt(StepState* st, double dt_fixed) {
+    double rem = st->t_target - st->t;
+    double dt = st->dt_raw;
+    if (rem <= 1e-9 * dt) dt = 0.0;
+    else if (st->t + dt > st->t_target) dt = rem;
+    else if (dt_fixed == 0.0 && st->t + 1.5 * dt > st->t_target) dt = 0.5 * rem;
+    st->dt = dt;
+}
+
+// Account the step just taken and compute the next one from the reduced maxima (one thread).
+__device__ __forceinline__ void finish_step(StepState* st, const StepLimits& L) {
+    if (st->dt > 0.0) {
+        st->t += st->dt;
+        st->steps += 1;
+        st->dt_last = st->dt;
+    }
+    double dt;
+    if (L.dt_fixed > 0.0) {
+        dt = L.dt_fixed;
+    } else {
+        double umax = sqrt((double)__uint_as_float(atomicAdd(&st->umax2, 0u)));
+        double amax = sqrt((double)__uint_as_float(atomicAdd(&st->amax2, 0u)));
+        dt = L.cfl * L.h / (L.c0 + umax);
+        if (L.nu_max > 0.0) dt = fmin(dt, L.visc * L.h * L.h / L.nu_max);
+        if (amax > 0.0) dt = fmin(dt, L.force * sqrt(L.h / amax));
+    }
+    st->dt_raw = dt;
+    st->umax2 = 0u;
+    st->amax2 = 0u;
+    clip_dt(st, L.dt_fixed);
 }

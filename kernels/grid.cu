@@ -2,70 +2,23 @@
 // then cell offsets and the reorder of the particle arrays into cell order.
 #include "common.cuh"
 
-#define RADIX_BITS 4
-#define RADIX 16
-#define MAX_WARPS 32
-
-// Rank of each key's digit within its tile (one key per thread, tile = block), stable.
-// Returns the rank; fills tile_count[RADIX] (counts of the tile) in shared memory.
-__device__ __forceinline__ unsigned tile_rank(unsigned digit, unsigned (*warp_cnt)[RADIX], unsigned* tile_count) {
-    unsigned lane = threadIdx.x & 31u, warp = threadIdx.x >> 5;
-    unsigned nwarps = (blockDim.x + 31u) >> 5;
-    unsigned lt = (1u << lane) - 1u;
-    unsigned my_rank = 0;
-#pragma unroll
-    for (unsigned b = 0; b < RADIX; ++b) {
-        unsigned m = __ballot_sync(SPH_FULL_MASK, digit == b);
-        if (digit == b) my_rank = __popc(m & lt);
-        if (lane == 0) warp_cnt[warp][b] = __popc(m);
-    }
-    __syncthreads();
-    if (threadIdx.x < RADIX) {
-        unsigned b = threadIdx.x, run = 0;
-        for (unsigned w = 0; w < nwarps; ++w) {
-            unsigned c = warp_cnt[w][b];
-            warp_cnt[w][b] = run;
-            run += c;
-        }
-        tile_count[b] = run;
-    }
-    __syncthreads();
-    return digit < RADIX ? warp_cnt[warp][digit] + my_rank : 0u;
-}
-
-// hist[digit * nblocks + block] = number of keys of that digit in the tile.
-extern "C" __global__ void radix_count(const unsigned* keys, unsigned n, unsigned shift, unsigned* hist) {
+// Tile histogram of one digit (see tile_rank in common.cuh); with fuse_scan the last tile also
+// scans the table. The first pass's histogram comes from kick_drift.
+extern "C" __global__ void radix_count(const unsigned* keys, unsigned n, unsigned shift, unsigned* hist, unsigned m,
+                                       unsigned fuse_scan, unsigned* tiles_done) {
     __shared__ unsigned warp_cnt[MAX_WARPS][RADIX];
     __shared__ unsigned tile_count[RADIX];
+    __shared__ unsigned part[1024];
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned digit = i < n ? (keys[i] >> shift) & (RADIX - 1) : RADIX;
     tile_rank(digit, warp_cnt, tile_count);
-    if (threadIdx.x < RADIX) hist[threadIdx.x * gridDim.x + blockIdx.x] = tile_count[threadIdx.x];
+    tile_histogram_out(tile_count, hist, m, fuse_scan, tiles_done, part);
 }
 
-// In-place exclusive scan of m counts by one block: each thread scans a contiguous chunk.
+// Exclusive scan of the m counts by one block of up to 1024 threads (large tables).
 extern "C" __global__ void radix_scan(unsigned* hist, unsigned m) {
     __shared__ unsigned part[1024];
-    unsigned t = threadIdx.x, nt = blockDim.x;
-    unsigned chunk = (m + nt - 1) / nt;
-    unsigned b = t * chunk, e = min(b + chunk, m);
-    unsigned s = 0;
-    for (unsigned k = b; k < e; ++k) s += hist[k];
-    part[t] = s;
-    __syncthreads();
-    // Hillis-Steele inclusive scan of the chunk sums
-    for (unsigned off = 1; off < nt; off <<= 1) {
-        unsigned v = t >= off ? part[t - off] : 0u;
-        __syncthreads();
-        part[t] += v;
-        __syncthreads();
-    }
-    unsigned run = part[t] - s;
-    for (unsigned k = b; k < e; ++k) {
-        unsigned c = hist[k];
-        hist[k] = run;
-        run += c;
-    }
+    block_exclusive_scan(hist, m, part);
 }
 
 // Scatter each (key, value) to its stable position.

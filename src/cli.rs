@@ -1,4 +1,4 @@
-//! Command line: `sphgpu run | validate | info`. `main.rs` is one call into [`main`].
+//! Command line: `sphgpu run | validate | info | bench`. `main.rs` is one call into [`main`].
 
 use crate::backend::{BackendChoice, BackendOptions};
 use crate::scene::Scene;
@@ -23,6 +23,9 @@ pub enum Command {
     Validate(ValidateArgs),
     /// Print the backends available on this machine.
     Info(CommonArgs),
+    /// Time steps of the 2D cavity over particle counts and CUDA block sizes (the paper's performance
+    /// figures); writes bench.csv, bench.json and PNG charts.
+    Bench(BenchArgs),
 }
 
 /// Threads per block: a multiple of 32 in 32..=1024.
@@ -60,10 +63,10 @@ pub struct RunArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Shortcut for --set time.t_end=SECONDS.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub t_end: Option<f64>,
     /// Shortcut for --set time.dt=SECONDS (0 = adaptive).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// No progress bar or summary.
     #[arg(short, long)]
@@ -85,6 +88,51 @@ pub struct ValidateArgs {
     /// Override a scene value, as for `run`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// A particle count: digits, `_` allowed as a separator (4_194_304).
+fn parse_count(s: &str) -> std::result::Result<u64, String> {
+    s.replace('_', "").parse().map_err(|_| format!("`{s}` is not a whole number of particles"))
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Backends, comma-separated: auto (CPU, plus CUDA when a GPU is present), cpu, cuda, both.
+    #[arg(long = "backends", visible_alias = "backend", value_enum, value_delimiter = ',', default_value = "auto")]
+    pub backends: Vec<crate::bench::BenchBackend>,
+    /// Particle counts of the size sweep, comma-separated perfect squares (N = resolution^2).
+    #[arg(long, value_delimiter = ',', value_parser = parse_count, default_values_t = crate::bench::DEFAULT_SIZES)]
+    pub sizes: Vec<u64>,
+    /// Largest particle count run on the CPU backend.
+    #[arg(long, value_name = "N", value_parser = parse_count, default_value_t = crate::bench::DEFAULT_CPU_MAX)]
+    pub cpu_max: u64,
+    /// CUDA threads per block of the size sweep.
+    #[arg(long, default_value_t = crate::bench::DEFAULT_BLOCK_SIZE, value_parser = parse_block_size)]
+    pub block_size: u32,
+    /// Threads per block of the block sweep (CUDA only), comma-separated.
+    #[arg(long, value_delimiter = ',', value_parser = parse_block_size, default_values_t = crate::bench::DEFAULT_BLOCK_SIZES)]
+    pub block_sizes: Vec<u32>,
+    /// Particle count of the block sweep.
+    #[arg(long, value_name = "N", value_parser = parse_count, default_value_t = crate::bench::DEFAULT_BLOCK_SWEEP_N)]
+    pub block_sweep_n: u64,
+    /// Smoothing length over spacing, comma-separated (one size sweep each), e.g. 2,1.3.
+    #[arg(long, value_delimiter = ',', default_values_t = [2.0])]
+    pub h_over_dr: Vec<f64>,
+    /// Timed steps per point (default: about 1.5 s of wall time per point, 20..=2000 steps).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Untimed steps before the timed ones.
+    #[arg(long, default_value_t = 10)]
+    pub warmup: u64,
+    /// Rayon threads for the CPU backend (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "out/bench")]
+    pub out: PathBuf,
+    /// No progress lines (the table is still printed).
     #[arg(short, long)]
     pub quiet: bool,
 }
@@ -204,6 +252,30 @@ fn info_cmd(c: CommonArgs) -> Result<()> {
     Ok(())
 }
 
+fn bench_cmd(a: BenchArgs) -> Result<()> {
+    if let Some(t) = a.threads {
+        if t == 0 {
+            bail!("--threads 0: give at least one thread");
+        }
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(t).build_global();
+    }
+    let cfg = crate::bench::BenchConfig {
+        backends: crate::bench::resolve_backends(&a.backends)?,
+        sizes: a.sizes,
+        cpu_max: a.cpu_max,
+        block_size: a.block_size,
+        block_sizes: a.block_sizes,
+        block_sweep_n: a.block_sweep_n,
+        h_over_dr: a.h_over_dr,
+        steps: a.steps,
+        warmup: a.warmup,
+        out: a.out,
+        quiet: a.quiet,
+    };
+    crate::bench::bench(&cfg)?;
+    Ok(())
+}
+
 /// Parse the command line and run; errors are returned for `main` to print on one line.
 pub fn main_with_args<I, T>(args: I) -> Result<()>
 where
@@ -214,10 +286,21 @@ where
         Ok(c) => c,
         Err(e) => {
             // --help and --version print and succeed; usage errors print clap's message
+            if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                bail!(
+                    "no command given: use `sphgpu run [SCENE]`, `sphgpu validate CASE`, `sphgpu bench` or `sphgpu info` (see `sphgpu --help`)"
+                );
+            }
             if e.use_stderr() {
+                // clap's message spans several lines; keep the problem and its hints on one
                 let msg = e.to_string();
-                let first = msg.lines().next().unwrap_or("").trim_start_matches("error: ").to_string();
-                bail!("{first} (see `sphgpu --help`)");
+                let parts: Vec<&str> = msg
+                    .lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty() && !l.starts_with("Usage:") && !l.starts_with("For more information"))
+                    .collect();
+                let line = parts.join(" ").trim_start_matches("error: ").to_string();
+                bail!("{line} (see `sphgpu --help`)");
             }
             let _ = e.print();
             return Ok(());
@@ -227,6 +310,7 @@ where
         Command::Run(a) => run_cmd(a),
         Command::Validate(a) => validate_cmd(a),
         Command::Info(c) => info_cmd(c),
+        Command::Bench(a) => bench_cmd(a),
     }
 }
 

@@ -203,15 +203,33 @@ impl Default for Output {
 
 /// Line and column (1-based) of a byte offset in `text`.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
+    let mut end = offset.min(text.len());
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    let before = &text[..end];
     let line = before.matches('\n').count() + 1;
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, col)
 }
 
+/// The fix to suggest after a TOML/serde message, if it needs one.
+fn toml_error_hint(msg: &str) -> &'static str {
+    if msg.starts_with("missing field") {
+        ": add it (docs/scenes.md lists every key)"
+    } else if msg.starts_with("unknown field") {
+        " (remove it or fix its spelling; docs/scenes.md lists every key)"
+    } else {
+        ""
+    }
+}
+
 fn one_line_toml_error(origin: &str, text: &str, e: &toml::de::Error) -> anyhow::Error {
-    let msg = e.message().trim().replace('\n', " ");
+    let mut msg = e.message().trim().replace('\n', " ");
+    msg.push_str(toml_error_hint(&msg));
     match e.span() {
+        // a missing top-level key comes with the empty span 0..0: no useful position
+        Some(sp) if sp.start == 0 && msg.starts_with("missing field") => anyhow!("{origin}: {msg}"),
         Some(sp) => {
             let (l, c) = line_col(text, sp.start);
             anyhow!("{origin}: line {l}, column {c}: {msg}")
@@ -266,8 +284,12 @@ impl Scene {
             let key = key.trim();
             let val = val.trim();
             let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {val}")) {
-                Ok(mut t) => t.remove("v").unwrap(),
-                Err(_) => toml::Value::String(val.to_string()),
+                Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(val.to_string())),
+                // Rust spellings that TOML lacks (NaN, inf, infinity) still mean a float
+                Err(_) => match val.parse::<f64>() {
+                    Ok(x) => toml::Value::Float(x),
+                    Err(_) => toml::Value::String(val.to_string()),
+                },
             };
             let mut cur = &mut root;
             let parts: Vec<&str> = key.split('.').collect();
@@ -290,21 +312,27 @@ impl Scene {
                 }
                 cur = next;
             }
+            // check this one value now, so the message names the --set that broke the scene
+            let text = toml::to_string(&root).context("re-serialising scene")?;
+            if let Err(e) = toml::from_str::<Scene>(&text) {
+                let msg = e.message().trim().replace('\n', " ");
+                bail!("--set {kv}: {msg} (docs/scenes.md gives each key's type)");
+            }
         }
         let text = toml::to_string(&root).context("re-serialising scene")?;
-        Scene::from_toml(&text, "scene after --set").map(|mut s| {
-            s.name.clone_from(&self.name);
-            s
-        })
+        Scene::from_toml(&text, "scene after --set")
     }
 
     /// Check values for physical and numerical sense. Every message names the key and the fix.
     pub fn validate(&self) -> Result<()> {
         if self.version != SCENE_VERSION {
-            bail!("scene version {} is not supported: this build reads version {SCENE_VERSION}", self.version);
+            bail!(
+                "scene version {} is not supported: this build reads version {SCENE_VERSION} (set version = {SCENE_VERSION})",
+                self.version
+            );
         }
         if self.dim != 2 && self.dim != 3 {
-            bail!("dim = {}: must be 2 or 3", self.dim);
+            bail!("dim = {}: must be 2 or 3 (set dim = 2 for a plane scene, 3 for a box)", self.dim);
         }
         let d = self.dim as usize;
         if self.domain.size.len() != d {
@@ -315,16 +343,19 @@ impl Scene {
                 bail!("domain.size[{k}] = {s}: box sides must be positive lengths (m)");
             }
         }
-        for (name, v) in self.domain.wall_velocity.ordered() {
-            if !v.is_empty() && v.len() != d {
-                bail!("domain.wall_velocity.{name} has {} entries but dim = {d}", v.len());
-            }
-            if v.iter().any(|x| !x.is_finite()) {
-                bail!("domain.wall_velocity.{name} is not finite");
-            }
-        }
         if d == 2 && (!self.domain.wall_velocity.z_min.is_empty() || !self.domain.wall_velocity.z_max.is_empty()) {
             bail!("domain.wall_velocity.z_min/z_max given in a 2D scene: remove them or set dim = 3");
+        }
+        for (name, v) in self.domain.wall_velocity.ordered() {
+            if !v.is_empty() && v.len() != d {
+                bail!(
+                    "domain.wall_velocity.{name} has {} entries but dim = {d}: give one velocity component (m/s) per axis",
+                    v.len()
+                );
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                bail!("domain.wall_velocity.{name} is not finite: give finite velocities (m/s)");
+            }
         }
         if self.particles.resolution == 0 {
             bail!("particles.resolution = 0: give the number of particles across the box (e.g. 64)");
@@ -339,12 +370,30 @@ impl Scene {
                 );
             }
         }
+        let lattice: f64 = self.domain.size.iter().map(|s| (s / dr).round()).product();
+        if !(lattice <= (u32::MAX / 2) as f64) {
+            bail!(
+                "domain.size and particles.resolution = {} give {lattice:.3e} particles, above this build's limit of 2^31: \
+                 lower the resolution or shrink the box",
+                self.particles.resolution
+            );
+        }
         let hr = self.particles.h_over_dr;
         if !(hr >= 1.0 && hr.is_finite()) {
             bail!("particles.h_over_dr = {hr}: must be >= 1 (the kernel needs neighbours; the paper uses 2)");
         }
         if hr > 4.0 {
             bail!("particles.h_over_dr = {hr}: above 4 the neighbour count explodes; use 1.3 to 3");
+        }
+        let support = 2.0 * self.h();
+        for (k, &side) in self.domain.size.iter().enumerate() {
+            // the same check (and message) as setup::params, made here so it fails before any output
+            if side < 2.0 * support {
+                bail!(
+                    "domain.size[{k}] = {side} is smaller than two kernel supports (4h = {:.4}): raise the resolution or lower h_over_dr",
+                    2.0 * support
+                );
+            }
         }
         if self.phases.is_empty() {
             bail!("no [[phase]] given: declare at least one fluid with density and viscosity");
@@ -365,13 +414,27 @@ impl Scene {
         }
         for (i, f) in self.fill.iter().enumerate() {
             if f.phase as usize >= self.phases.len() {
-                bail!("fill[{i}].phase = {}: only {} phase(s) declared", f.phase, self.phases.len());
+                bail!(
+                    "fill[{i}].phase = {}: only {} phase(s) declared: use a phase index from 0 to {} or add a [[phase]]",
+                    f.phase,
+                    self.phases.len(),
+                    self.phases.len() - 1
+                );
             }
             if f.min.len() != d || f.max.len() != d {
                 bail!("fill[{i}]: min and max need {d} entries each");
             }
             if f.min.iter().zip(&f.max).any(|(a, b)| !(b > a)) {
                 bail!("fill[{i}]: max must exceed min on every axis");
+            }
+            if f.min.iter().zip(&f.max).zip(&self.domain.size).any(|((lo, hi), side)| !(*hi > 0.0 && *lo < *side)) {
+                let bx: Vec<String> = self.domain.size.iter().map(|s| format!("[0, {s}]")).collect();
+                bail!(
+                    "fill[{i}] (min {:?}, max {:?}) lies entirely outside the box {}: move it inside or remove it",
+                    f.min,
+                    f.max,
+                    bx.join(" x ")
+                );
             }
         }
         let e = &self.eos;
@@ -385,7 +448,10 @@ impl Scene {
             bail!("eos.background_pressure = {}: must be >= 0 (Pa)", e.background_pressure);
         }
         if !self.gravity.is_empty() && self.gravity.len() != d {
-            bail!("gravity has {} entries but dim = {d}", self.gravity.len());
+            bail!(
+                "gravity has {} entries but dim = {d}: give one component (m/s^2) per axis or leave it out",
+                self.gravity.len()
+            );
         }
         let t = &self.time;
         if !(t.t_end > 0.0 && t.t_end.is_finite()) {

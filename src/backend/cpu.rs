@@ -210,6 +210,8 @@ pub struct Cpu<const D: usize> {
     a: Vec<[f32; D]>,
     sigma: Vec<f32>,
     pres: Vec<f32>,
+    /// (p / sigma^2, 1 / sigma^2) per particle, for the force loop.
+    pterm: Vec<[f32; 2]>,
     id: Vec<u32>,
     keys: Vec<u64>,
     hash: Vec<u32>,
@@ -250,6 +252,7 @@ impl<const D: usize> Cpu<D> {
             a: vec![[0.0; D]; n],
             sigma: vec![0.0; n],
             pres: vec![0.0; n],
+            pterm: vec![[0.0; 2]; n],
             id: (0..n as u32).collect(),
             keys: vec![0; n],
             hash: vec![0; n],
@@ -331,12 +334,16 @@ impl<const D: usize> Cpu<D> {
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
         let inv_h = 1.0 / p.h;
-        (&mut self.sigma, &mut self.pres).into_par_iter().enumerate().with_min_len(256).for_each(|(i, (s, pr))| {
-            let mut sum = 0.0f32;
-            view.visit(i, |_, _, r2, _| sum += kernel::w(r2, inv_h, p.w_norm));
-            *s = sum;
-            *pr = eos::pressure(p.mass[0] * sum, p.rho0[0], p.eos_b[0], p.gamma, p.p_background);
-        });
+        (&mut self.sigma, &mut self.pres, &mut self.pterm).into_par_iter().enumerate().with_min_len(256).for_each(
+            |(i, (s, pr, pt))| {
+                let mut sum = 0.0f32;
+                view.visit(i, |_, _, r2, _| sum += kernel::w(r2, inv_h, p.w_norm));
+                *s = sum;
+                *pr = eos::pressure(p.mass[0] * sum, p.rho0[0], p.eos_b[0], p.gamma, p.p_background);
+                let is2 = 1.0 / (sum * sum);
+                *pt = [*pr * is2, is2];
+            },
+        );
         self.counters.density += t0.elapsed();
     }
 
@@ -344,22 +351,19 @@ impl<const D: usize> Cpu<D> {
         let t0 = Instant::now();
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
-        let (sigma, pres, v, img_vel) = (&self.sigma, &self.pres, &self.v, &self.img_vel);
+        let (pterm, v, img_vel) = (&self.pterm, &self.v, &self.img_vel);
         let inv_h = 1.0 / p.h;
         let mu = p.mu[0];
         let inv_m = 1.0 / p.mass[0];
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
-            let si = sigma[i];
-            let inv_si2 = 1.0 / (si * si);
-            let pi_s = pres[i] * inv_si2;
+            let ti = pterm[i];
             let vi = v[i];
             let mut acc = [0.0f32; D];
             view.visit(i, |j, r, r2, s| {
                 let f = kernel::grad_factor(r2, inv_h, p.gfac);
-                let sj = sigma[j];
-                let inv_sj2 = 1.0 / (sj * sj);
-                let pres_term = -(pi_s + pres[j] * inv_sj2) * f;
-                let visc = mu * (inv_si2 + inv_sj2) * f * r2 / (r2 + p.eta2);
+                let tj = pterm[j];
+                let pres_term = -(ti[0] + tj[0]) * f;
+                let visc = mu * (ti[1] + tj[1]) * f * r2 / (r2 + p.eta2);
                 let vj = v[j];
                 for k in 0..D {
                     let vjk = if s == 0 { vj[k] } else { img_vel[s as usize][k] - vj[k] };
@@ -535,6 +539,6 @@ impl<const D: usize> Backend for Cpu<D> {
     fn memory_bytes(&self) -> u64 {
         let n = self.x.len() as u64;
         let d = D as u64;
-        n * (4 * d * 5 + 4 * 2 + 4 * 3 + 8) + 4 * self.cell_start.len() as u64
+        n * (4 * d * 5 + 4 * 4 + 4 * 3 + 8) + 4 * self.cell_start.len() as u64
     }
 }

@@ -57,6 +57,8 @@ pub struct StepState {
     pub umax2: u32,
     pub amax2: u32,
     pub crossings: u32,
+    pub tiles_done: u32,
+    pub blocks_done: u32,
     pub pad: u32,
 }
 
@@ -239,7 +241,7 @@ pub fn check_block_size(ctx: &Arc<CudaContext>, k: &Kernels, block: u32) -> Resu
     let mut names: Vec<&String> = k.funcs.keys().collect();
     names.sort();
     for n in names {
-        if n == "radix_scan" || n == "finish_step" || n == "set_target" {
+        if n == "radix_scan" || n == "set_target" {
             continue; // fixed launch shapes
         }
         let f = &k.funcs[n];
@@ -272,6 +274,8 @@ struct Buffers {
     acc: [CudaSlice<f32>; 3],
     sigma: CudaSlice<f32>,
     pres: CudaSlice<f32>,
+    /// (p / sigma^2, 1 / sigma^2) per particle, float2.
+    pterm: CudaSlice<f32>,
     id: [CudaSlice<u32>; 2],
     keys: [CudaSlice<u32>; 2],
     vals: [CudaSlice<u32>; 2],
@@ -288,6 +292,7 @@ struct Ptrs {
     acc: [u64; 3],
     sigma: u64,
     pres: u64,
+    pterm: u64,
     id: [u64; 2],
     keys: [u64; 2],
     vals: [u64; 2],
@@ -312,11 +317,26 @@ pub struct Cuda {
     /// Buffer index holding the current positions and ids (flips every step).
     parity: usize,
     npasses: u32,
+    /// Threads per particle in density and forces.
+    tpp: u32,
+    /// The last tile of a histogram pass scans the table (small N) instead of a scan launch.
+    fuse_scan: bool,
     graphs: HashMap<(usize, u64), cudarc::driver::CudaGraph>,
     profile: bool,
     counters: Counters,
     memory: u64,
     host: StepState,
+}
+
+/// Threads per particle for density and forces: enough groups to give every SM ~1024 threads,
+/// a power of two in 1..=32 (1 once N alone fills the GPU).
+pub fn threads_per_particle(n: usize, sms: usize) -> u32 {
+    let want = (sms * 1024) / n.max(1);
+    let mut t = 1u32;
+    while (t as usize) * 2 <= want && t < 32 {
+        t *= 2;
+    }
+    t
 }
 
 fn fname(base: &str, dim: usize) -> String {
@@ -360,7 +380,7 @@ impl Cuda {
         let n = set.len();
         let dim = set.dim;
         let (free0, _) = ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
-        let per_particle = 4 * (5 * dim + 2) + 4 * 6;
+        let per_particle = 4 * (5 * dim + 4) + 4 * 6;
         let ntile = n.div_ceil(block as usize);
         let a = |len: usize, what: &str| alloc::<f32>(&stream, len, free0, per_particle, what);
         let au = |len: usize, what: &str| alloc::<u32>(&stream, len, free0, per_particle, what);
@@ -374,6 +394,7 @@ impl Cuda {
             acc: three("accelerations")?,
             sigma: a(n, "number density")?,
             pres: a(n, "pressure")?,
+            pterm: a(2 * n, "pressure terms")?,
             id: [au(n, "ids")?, au(n, "ids")?],
             keys: [au(n, "sort keys")?, au(n, "sort keys")?],
             vals: [au(n, "sort values")?, au(n, "sort values")?],
@@ -393,6 +414,7 @@ impl Cuda {
             acc: p3(&bufs.acc),
             sigma: ptr(&bufs.sigma, s),
             pres: ptr(&bufs.pres, s),
+            pterm: ptr(&bufs.pterm, s),
             id: [ptr(&bufs.id[0], s), ptr(&bufs.id[1], s)],
             keys: [ptr(&bufs.keys[0], s), ptr(&bufs.keys[1], s)],
             vals: [ptr(&bufs.vals[0], s), ptr(&bufs.vals[1], s)],
@@ -411,6 +433,13 @@ impl Cuda {
             h: params.h as f64,
         };
         let bits = 32 - (params.ncell_total.max(2) - 1).leading_zeros();
+        let sms = ctx.attribute(CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MULTIPROCESSOR_COUNT).unwrap_or(100) as usize;
+        let tpp = match std::env::var("SPHGPU_TPP").ok().and_then(|s| s.parse::<u32>().ok()) {
+            Some(t) if t.is_power_of_two() && t <= 32 => t,
+            _ => threads_per_particle(n, sms),
+        }
+        .min(block);
+        let fuse_scan = 16 * ntile <= 32 * block as usize;
         let mut me = Cuda {
             ctx: ctx.clone(),
             stream: stream.clone(),
@@ -426,6 +455,8 @@ impl Cuda {
             ptrs,
             parity: 0,
             npasses: bits.div_ceil(4),
+            tpp,
+            fuse_scan,
             graphs: HashMap::new(),
             profile,
             counters: Counters::default(),
@@ -495,6 +526,9 @@ impl Cuda {
         let n = self.n;
         let b = self.block;
         let grid = n.div_ceil(b);
+        let m = 16 * grid;
+        let fuse = self.fuse_scan as u32;
+        let tiles_done = pr.state + std::mem::offset_of!(StepState, tiles_done) as u64;
         let s = &self.stream;
         let mark = |ev: &mut Option<&mut Vec<cudarc::driver::CudaEvent>>| -> Result<()> {
             if let Some(v) = ev.as_deref_mut() {
@@ -505,8 +539,15 @@ impl Cuda {
             }
             Ok(())
         };
+        let scan = || -> Result<()> {
+            let mut l = s.launch_builder(self.f("radix_scan"));
+            l.arg(&pr.hist).arg(&m);
+            // SAFETY: hist has m entries; the kernel's shared array holds SCAN_THREADS words.
+            unsafe { l.launch(self.cfg(1, SCAN_THREADS, 0)) }.map_err(|e| drv(e, "radix_scan"))?;
+            Ok(())
+        };
         mark(&mut events)?;
-        // 1. kick + drift + cell hash (velocities live in buffer 0 between steps)
+        // 1. kick + drift + cell hash + first digit histogram (velocities live in buffer 0)
         let f = self.f(&fname("kick_drift", d));
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
@@ -519,24 +560,24 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.acc[k]);
         }
-        l.arg(&pr.state).arg(&pr.keys[0]).arg(&pr.vals[0]);
+        l.arg(&pr.state).arg(&pr.keys[0]).arg(&pr.vals[0]).arg(&pr.hist).arg(&m).arg(&fuse);
         // SAFETY: every pointer is a live allocation of at least n elements (third components
         // alias the first in 2D and are never read); the signature matches kernels/integrate.cu.
         unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "kick_drift"))?;
         mark(&mut events)?;
-        // 2. radix sort of (hash, index), 4 bits a pass
+        // 2. radix sort of (hash, index), 4 bits a pass; pass 0's histogram came from kick_drift
         let mut src = 0usize;
-        let m = 16 * grid;
         for pass in 0..self.npasses {
             let shift = 4 * pass;
-            let mut l = s.launch_builder(self.f("radix_count"));
-            l.arg(&pr.keys[src]).arg(&n).arg(&shift).arg(&pr.hist);
-            // SAFETY: keys has n entries, hist 16 * grid; matches kernels/grid.cu.
-            unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "radix_count"))?;
-            let mut l = s.launch_builder(self.f("radix_scan"));
-            l.arg(&pr.hist).arg(&m);
-            // SAFETY: hist has m entries; the kernel needs exactly SCAN_THREADS threads.
-            unsafe { l.launch(self.cfg(1, SCAN_THREADS, 0)) }.map_err(|e| drv(e, "radix_scan"))?;
+            if pass > 0 {
+                let mut l = s.launch_builder(self.f("radix_count"));
+                l.arg(&pr.keys[src]).arg(&n).arg(&shift).arg(&pr.hist).arg(&m).arg(&fuse).arg(&tiles_done);
+                // SAFETY: keys has n entries, hist m = 16 * grid; matches kernels/grid.cu.
+                unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "radix_count"))?;
+            }
+            if !self.fuse_scan {
+                scan()?;
+            }
             let mut l = s.launch_builder(self.f("radix_scatter"));
             l.arg(&pr.keys[src])
                 .arg(&pr.vals[src])
@@ -571,18 +612,20 @@ impl Cuda {
         // memory holds block + 1 hashes.
         unsafe { l.launch(self.cfg(grid, b, 4 * (b + 1))) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
         mark(&mut events)?;
-        // 4. density + EOS
+        // 4. density + EOS (tpp threads per particle)
+        let tpp = self.tpp;
+        let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
         let f = self.f(&fname("density", d));
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
         for k in 0..3 {
             l.arg(&pr.pos[q][k]);
         }
-        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres);
-        // SAFETY: as above; matches kernels/sph.cu.
-        unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "density"))?;
+        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&tpp);
+        // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
+        unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
         mark(&mut events)?;
-        // 5. forces + closing half kick (half-step velocities in buffer 1 -> full step in 0)
+        // 5. forces + closing half kick + dt reduction; the last block finishes the step
         let f = self.f(&fname("forces", d));
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
@@ -592,22 +635,16 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.vel[1][k]);
         }
-        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres);
+        l.arg(&pr.cell_start).arg(&pr.pterm);
         for k in 0..3 {
             l.arg(&pr.acc[k]);
         }
         for k in 0..3 {
             l.arg(&pr.vel[0][k]);
         }
-        l.arg(&pr.state);
+        l.arg(&pr.state).arg(&self.limits).arg(&tpp);
         // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same.
-        unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "forces"))?;
-        mark(&mut events)?;
-        // 6. time step: account, reduce, clip
-        let mut l = s.launch_builder(self.f("finish_step"));
-        l.arg(&pr.state).arg(&self.limits);
-        // SAFETY: one thread on the step state.
-        unsafe { l.launch(self.cfg(1, 32, 0)) }.map_err(|e| drv(e, "finish_step"))?;
+        unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "forces"))?;
         mark(&mut events)?;
         Ok(())
     }
@@ -627,8 +664,7 @@ impl Cuda {
                 self.counters.sort += ms(1, 2);
                 self.counters.cell_ranges += ms(2, 3);
                 self.counters.density += ms(3, 4);
-                self.counters.forces += ms(4, 5);
-                self.counters.reductions += ms(5, 6);
+                self.counters.forces += ms(4, 5); // includes the dt reduction (fused)
                 self.parity ^= 1;
                 left -= 1;
                 continue;

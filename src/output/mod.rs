@@ -7,7 +7,7 @@ pub mod plots;
 pub mod report;
 pub mod vtk;
 
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, bail, Result};
 use std::path::{Path, PathBuf};
 
 /// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
@@ -24,6 +24,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Create the output folder and prove it is writable before any work starts.
 pub fn prepare_dir(dir: &Path) -> Result<()> {
+    // name the file that stands where a folder is needed, rather than the OS's "Not a directory"
+    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+        bail!(
+            "cannot create output folder {}: {} is a file, not a folder (choose another with --out)",
+            dir.display(),
+            file.display()
+        );
+    }
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow!("cannot create output folder {}: {e} (choose another with --out)", dir.display()))?;
     let probe = dir.join(".sphgpu-write-test");

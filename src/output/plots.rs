@@ -1073,17 +1073,22 @@ fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
     let decades = b - a;
     let inside = |v: &f64| *v >= lo * (1.0 - 1e-9) && *v <= hi * (1.0 + 1e-9);
     let per_decade = |mantissas: &[f64], stride: i32| -> Vec<f64> {
-        let (k0, k1) = (a.floor() as i32, b.ceil() as i32);
-        (k0..=k1)
-            .filter(|k| (k - k0) % stride == 0)
+        (a.floor() as i32..=b.ceil() as i32)
+            .filter(|k| k.rem_euclid(stride) == 0)
             .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
             .filter(inside)
             .collect()
     };
     let all = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0];
-    let light = if decades <= 12.0 { per_decade(&all, 1) } else { per_decade(&[1.0], (decades / 60.0).ceil() as i32) };
+    // Smallest 1/2/5 x 10^n decade stride giving at most `n` ticks.
+    let stride = |n: f64| {
+        let raw = (decades / n).max(1.0);
+        let p = 10f64.powf(raw.log10().floor());
+        [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * p).find(|s| *s >= raw).unwrap_or(10.0 * p) as i32
+    };
+    let light = if decades <= 12.0 { per_decade(&all, 1) } else { per_decade(&[1.0], stride(60.0)) };
     let bold = if decades > 8.0 {
-        per_decade(&[1.0], (decades / 8.0).ceil() as i32)
+        per_decade(&[1.0], stride(8.0))
     } else if decades >= 2.5 {
         per_decade(&[1.0], 1)
     } else if decades >= 1.5 {

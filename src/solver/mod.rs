@@ -57,7 +57,7 @@ fn check_fixed_dt(scene: &Scene) -> Result<()> {
     let c = timestep::candidates(&Limits::default(), scene.h(), scene.eos.sound_speed, umax, nu, 0.0);
     if scene.time.dt > 2.0 * c.min() {
         bail!(
-            "time.dt = {:e} s is {:.1}x the {} limit {:e} s: the run would blow up; lower dt or set time.dt = 0 (adaptive)",
+            "time.dt = {:e} s is {:.1}x the {} limit {:.3e} s: the run would blow up; lower dt or set time.dt = 0 (adaptive)",
             scene.time.dt,
             scene.time.dt / c.min(),
             c.binding(),
@@ -78,11 +78,11 @@ pub fn build(scene: &Scene, opts: &BackendOptions) -> Result<Box<dyn Backend>> {
 
 /// Run a scene to its end time (or to steady state) and write the outputs.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
-    scene.validate()?;
+    // build first, so a scene or device error leaves no empty output folder behind
+    let mut be = build(scene, &opts.backend)?;
     if let Some(dir) = &opts.out_dir {
         output::prepare_dir(dir)?;
     }
-    let mut be = build(scene, &opts.backend)?;
     let info = be.info();
     let interval = scene.output_interval();
     let t_end = scene.time.t_end;

@@ -1,0 +1,182 @@
+//! Happy paths of the command line: `sphgpu run` writes its files, the `--dt`/`--t-end` shortcuts
+//! take effect, `info` and `--help` succeed. The runs use the default cavity at 16 x 16 = 256
+//! particles for 0.02 s on the CPU backend (well under a second in release mode).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A fresh, empty folder under the system temp dir, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> TempDir {
+        let d = std::env::temp_dir().join(format!("sphgpu-cli-test-{}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        TempDir(d)
+    }
+    fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn sphgpu(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sphgpu"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("sphgpu binary runs")
+}
+
+fn assert_ok(o: &Output, what: &str) {
+    assert!(
+        o.status.success(),
+        "{what}: exit {:?}\nstdout: {}\nstderr: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&read(&dir.join("summary.json"))).expect("summary.json is JSON")
+}
+
+/// Data rows of diagnostics.csv, each parsed to numbers; checks the header on the way.
+fn diagnostics(dir: &Path) -> Vec<Vec<f64>> {
+    let text = read(&dir.join("diagnostics.csv"));
+    let mut lines = text.lines();
+    let header = lines.next().expect("diagnostics.csv has a header");
+    assert_eq!(header, "t,dt,step,kinetic_energy,max_speed,max_density_dev,mean_density_dev,particles,wall_crossings");
+    assert_eq!(header, sphgpu::output::csv::HEADER);
+    let ncol = header.split(',').count();
+    lines
+        .map(|l| {
+            let row: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or_else(|_| panic!("`{x}` in `{l}`"))).collect();
+            assert_eq!(row.len(), ncol, "row `{l}`");
+            assert!(row.iter().all(|x| x.is_finite()), "non-finite value in `{l}`");
+            row
+        })
+        .collect()
+}
+
+#[test]
+fn run_writes_all_outputs() {
+    let tmp = TempDir::new("run");
+    let out = tmp.path().join("out");
+    let o = sphgpu(&[
+        "run",
+        "--backend",
+        "cpu",
+        "-q",
+        "--t-end",
+        "0.02",
+        "--set",
+        "particles.resolution=16",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_ok(&o, "sphgpu run");
+    assert!(o.stderr.is_empty(), "-q prints nothing: {}", String::from_utf8_lossy(&o.stderr));
+
+    let pvd = read(&out.join("particles.pvd"));
+    assert!(pvd.contains("<VTKFile") && pvd.contains("frame_00000.vtu"), "{pvd}");
+
+    let vtu = read(&out.join("frame_00000.vtu"));
+    assert!(vtu.trim_start().starts_with("<?xml") || vtu.trim_start().starts_with("<VTKFile"), "not XML");
+    assert!(vtu.contains("<VTKFile") && vtu.contains("UnstructuredGrid"), "not a VTU file");
+    assert!(vtu.contains("NumberOfPoints=\"256\""), "frame_00000.vtu lacks NumberOfPoints=\"256\"");
+    assert!(vtu.trim_end().ends_with("</VTKFile>"), "VTU not closed");
+
+    let rows = diagnostics(&out);
+    assert!(rows.len() > 1, "diagnostics.csv has {} data rows", rows.len());
+    let last = rows.last().unwrap();
+    assert!((last[0] - 0.02).abs() < 1e-9, "last row at t = {}", last[0]);
+    assert!(last[2] > 0.0, "no steps in the last row");
+    assert_eq!(last[7], 256.0, "particles column");
+    assert!(last[3] > 0.0, "the lid puts kinetic energy in: {}", last[3]);
+
+    let s = summary(&out);
+    assert_eq!(s["particles"], 256, "{s}");
+    assert!(s["steps"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["dim"], 2);
+    assert_eq!(s["scene"], "cavity_re100");
+    assert_eq!(s["backend"]["kind"], "cpu");
+    assert!((s["t_end"].as_f64().unwrap() - 0.02).abs() < 1e-9, "{s}");
+
+    // no temporary files left behind by the atomic writes
+    for e in std::fs::read_dir(&out).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.ends_with(".part"), "left over: {name}");
+    }
+}
+
+#[test]
+fn dt_and_t_end_shortcuts_take_effect() {
+    let tmp = TempDir::new("dt");
+    let out = tmp.path().join("out");
+    // the library entry, in process: the same path as the binary's main
+    sphgpu::cli::main_with_args([
+        "sphgpu",
+        "run",
+        "--backend",
+        "cpu",
+        "-q",
+        "--dt",
+        "1e-4",
+        "--t-end",
+        "0.01",
+        "--set",
+        "particles.resolution=16",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .expect("sphgpu run via main_with_args");
+    let s = summary(&out);
+    assert!((s["t_end"].as_f64().unwrap() - 0.01).abs() < 1e-12, "t_end: {s}");
+    // a fixed step of 1e-4 s to 0.01 s: 100 steps (a 101st if rounding leaves a sliver)
+    let steps = s["steps"].as_u64().unwrap();
+    assert!((100..=101).contains(&steps), "steps = {steps} for dt = 1e-4 s, t_end = 0.01 s");
+    let rows = diagnostics(&out);
+    // rows after the initial one report the last step: dt, or less where it was shortened to land on an output time
+    assert!(rows[1..].iter().all(|r| r[1] > 0.0 && r[1] <= 1e-4 * (1.0 + 1e-6)), "dt column: {rows:?}");
+}
+
+#[test]
+fn info_succeeds() {
+    let o = sphgpu(&["info"]);
+    assert_ok(&o, "sphgpu info");
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.starts_with(&format!("sphgpu {}", env!("CARGO_PKG_VERSION"))), "{text}");
+    assert!(text.contains("cpu backend:"), "{text}");
+    assert!(text.contains("cuda backend:"), "{text}");
+}
+
+#[test]
+fn help_and_version_succeed() {
+    let o = sphgpu(&["--help"]);
+    assert_ok(&o, "sphgpu --help");
+    let text = String::from_utf8_lossy(&o.stdout);
+    for word in ["run", "validate", "info"] {
+        assert!(text.contains(word), "--help does not list `{word}`:\n{text}");
+    }
+    let o = sphgpu(&["run", "--help"]);
+    assert_ok(&o, "sphgpu run --help");
+    let text = String::from_utf8_lossy(&o.stdout);
+    for flag in ["--backend", "--block-size", "--set", "--t-end", "--dt", "--out"] {
+        assert!(text.contains(flag), "run --help does not list `{flag}`");
+    }
+    let o = sphgpu(&["--version"]);
+    assert_ok(&o, "sphgpu --version");
+    assert!(String::from_utf8_lossy(&o.stdout).contains(env!("CARGO_PKG_VERSION")));
+}
