@@ -147,9 +147,9 @@ pub struct Case {
 
 /// The cavity cases and their documented bounds (docs/validation.md).
 pub const CASES: [Case; 3] = [
-    Case { name: "cavity-re100", scene: include_str!("../cases/cavity_re100.toml"), re: 100, bound: 0.02 },
-    Case { name: "cavity-re1000", scene: include_str!("../cases/cavity_re1000.toml"), re: 1000, bound: 0.04 },
-    Case { name: "cavity-re10000", scene: include_str!("../cases/cavity_re10000.toml"), re: 10000, bound: 0.08 },
+    Case { name: "cavity-re100", scene: include_str!("../cases/cavity_re100.toml"), re: 100, bound: 0.01 },
+    Case { name: "cavity-re1000", scene: include_str!("../cases/cavity_re1000.toml"), re: 1000, bound: 0.02 },
+    Case { name: "cavity-re10000", scene: include_str!("../cases/cavity_re10000.toml"), re: 10000, bound: 0.04 },
 ];
 
 fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
@@ -203,16 +203,16 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         quiet: a.quiet,
         verbose: false,
     };
-    let res = solver::run(&scene, &opts)?;
-    let set = crate::setup::particles(&scene)?;
-    let params = crate::setup::params(&scene, set.len())?;
-    let lid = scene.max_wall_speed();
-    let (err, _, _) = cavity::compare(&params, &res.last, lid, case.re)?;
-    cavity::write_profiles(&out, &params, &res.last, lid, case.re, &format!("{} particles", set.len()))?;
+    let run = cavity::run_case(&scene, &opts, case.re)?;
+    let (err, res) = (&run.errors, &run.result);
+    let label = format!("{} particles, mean of {} samples", res.summary.particles, run.average.samples);
+    cavity::write_profiles(&out, &run.average, &label)?;
     let record = serde_json::json!({
         "case": case.name,
         "errors": err,
         "bound_rms": case.bound,
+        "averaged_samples": run.average.samples,
+        "average_window": cavity::AVERAGE_WINDOW,
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
         "wall_seconds": res.summary.wall_seconds,
         "particles": res.summary.particles,

@@ -186,9 +186,13 @@ pub struct Output {
     /// Simulated time between outputs (s); 0 (default) = t_end / 20.
     #[serde(default)]
     pub interval: f64,
-    /// Write a VTU particle frame at every output time (default true).
+    /// Write VTU particle frames (default true).
     #[serde(default = "default_true")]
     pub vtk: bool,
+    /// Simulated time between VTU frames (s); 0 (default) = every output time. Rounded to a
+    /// whole number of output intervals.
+    #[serde(default)]
+    pub vtk_interval: f64,
 }
 
 fn default_true() -> bool {
@@ -197,7 +201,7 @@ fn default_true() -> bool {
 
 impl Default for Output {
     fn default() -> Self {
-        Output { interval: 0.0, vtk: true }
+        Output { interval: 0.0, vtk: true, vtk_interval: 0.0 }
     }
 }
 
@@ -466,6 +470,12 @@ impl Scene {
         if !(t.steady_tol >= 0.0) {
             bail!("time.steady_tol = {}: must be >= 0 (1/s)", t.steady_tol);
         }
+        if !(self.output.vtk_interval >= 0.0 && self.output.vtk_interval.is_finite()) {
+            bail!(
+                "output.vtk_interval = {}: must be >= 0 (s); 0 writes a frame at every output time",
+                self.output.vtk_interval
+            );
+        }
         if !(self.output.interval >= 0.0 && self.output.interval.is_finite()) {
             bail!("output.interval = {}: must be >= 0 (s)", self.output.interval);
         }
@@ -488,6 +498,15 @@ impl Scene {
             self.output.interval
         } else {
             self.time.t_end / 20.0
+        }
+    }
+
+    /// Output intervals between VTU frames (>= 1).
+    pub fn vtk_every(&self) -> usize {
+        if self.output.vtk_interval <= 0.0 {
+            1
+        } else {
+            ((self.output.vtk_interval / self.output_interval()).round() as usize).max(1)
         }
     }
 

@@ -1,32 +1,33 @@
 //! Lid-driven cavity at Re = 100 with the paper's N = 64 x 64 = 4096 against Ghia et al. (1982),
 //! on every backend present.
 //!
-//! Bound: RMS error of each centre-line profile (15 interior stations) <= 0.012 of the lid speed.
-//! Measured: 0.0085 (u) and 0.0081 (v) on the CPU backend at T = 10 L/U (docs/validation.md).
-//! The bound leaves ~40% headroom for float32 differences between backends and rayon thread
-//! counts, and sits below the 0.01-0.03 that the issue expects at this resolution. A wrong sign of
-//! the viscous term, a missing lid ghost or a wrong kernel normalisation gives errors above 0.05.
+//! Profiles are averaged over t = 9.0, 9.1, ..., 10.0 L/U (11 samples: the steady flow, not one
+//! noisy particle snapshot). Bound: RMS error of each centre-line profile (15 interior stations)
+//! <= 0.008 of the lid speed. Measured 0.0045 (u) and 0.0047 (v) on the CPU backend
+//! (docs/validation.md); single snapshots at t = 10 gave 0.003-0.009 on CPU and GPU, so the bound
+//! leaves room for float32 and thread-count differences between backends while sitting well
+//! below the 0.01-0.03 that the issue expects at this resolution.
 
 mod common;
 
 use sphgpu::scene::Scene;
-use sphgpu::solver::{self, RunOptions};
+use sphgpu::solver::RunOptions;
 use sphgpu::validate::cavity;
 
 per_backend!(re100_matches_ghia, |opts| {
     let scene = Scene::default_cavity();
-    let res = solver::run(&scene, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }).unwrap();
-    let set = sphgpu::setup::particles(&scene).unwrap();
-    let params = sphgpu::setup::params(&scene, set.len()).unwrap();
-    let (e, _, _) = cavity::compare(&params, &res.last, 1.0, 100).unwrap();
+    let run = cavity::run_case(&scene, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }, 100)
+        .unwrap();
+    let (e, res) = (&run.errors, &run.result);
+    assert_eq!(run.average.samples, 11, "profiles averaged over t = 9.0, 9.1, ..., 10.0");
     eprintln!(
         "Re100 N=4096 on {}: RMS u {:.4} v {:.4}, max u {:.4} v {:.4}",
         res.summary.backend.kind, e.rms_u, e.rms_v, e.max_u, e.max_v
     );
     assert_eq!(e.stations_u, 15);
     assert_eq!(e.stations_v, 15);
-    assert!(e.rms_u <= 0.012, "RMS u {:.4}", e.rms_u);
-    assert!(e.rms_v <= 0.012, "RMS v {:.4}", e.rms_v);
+    assert!(e.rms_u <= 0.008, "RMS u {:.4}", e.rms_u);
+    assert!(e.rms_v <= 0.008, "RMS v {:.4}", e.rms_v);
     // every particle inside the box, finite, none lost
     let s = &res.last;
     assert_eq!(s.len(), 4096);

@@ -88,6 +88,18 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
     /// The data series, each drawn in its own colour.
     pub series: Vec<Series>,
+    /// Corner of the legend box.
+    pub legend: Legend,
+}
+
+/// Where the legend sits inside the plot area.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Legend {
+    #[default]
+    UpperRight,
+    UpperLeft,
+    LowerRight,
+    LowerLeft,
 }
 
 /// One chart, 900x650 px PNG.
@@ -719,7 +731,12 @@ where
     }
     if any_label {
         cc.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(match chart.legend {
+                Legend::UpperRight => SeriesLabelPosition::UpperRight,
+                Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+            })
             .background_style(WHITE)
             .border_style(RGBColor(150, 150, 150))
             .label_font((FONT, fonts.legend))

@@ -78,6 +78,16 @@ pub fn build(scene: &Scene, opts: &BackendOptions) -> Result<Box<dyn Backend>> {
 
 /// Run a scene to its end time (or to steady state) and write the outputs.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
+    run_observed(scene, opts, |_, _| Ok(()))
+}
+
+/// [`run`], calling `observe(diagnostics, backend)` at every output time (t = 0 included), e.g.
+/// to sample fields for time averages.
+pub fn run_observed(
+    scene: &Scene,
+    opts: &RunOptions,
+    mut observe: impl FnMut(&Diagnostics, &mut dyn Backend) -> Result<()>,
+) -> Result<RunResult> {
     // build first, so a scene or device error leaves no empty output folder behind
     let mut be = build(scene, &opts.backend)?;
     if let Some(dir) = &opts.out_dir {
@@ -112,6 +122,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
         );
     }
     let mut history = vec![be.diagnostics()?];
+    observe(&history[0], be.as_mut())?;
+    let vtk_every = scene.vtk_every();
     let mut frames: Vec<(f64, String)> = Vec::new();
     let write_frame = |be: &mut Box<dyn Backend>, frames: &mut Vec<(f64, String)>, k: usize| -> Result<()> {
         if let Some(dir) = &opts.out_dir {
@@ -148,7 +160,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
         }
         let prev = *history.last().unwrap();
         history.push(d);
-        write_frame(&mut be, &mut frames, k)?;
+        observe(&d, be.as_mut())?;
+        if k % vtk_every == 0 || k == n_out {
+            write_frame(&mut be, &mut frames, k)?;
+        }
         if let Some(dir) = &opts.out_dir {
             output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
         }

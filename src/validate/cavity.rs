@@ -109,36 +109,145 @@ fn norms(reference: &[(f64, f64)], got: &[(f64, f64)]) -> (f64, f64, usize) {
     ((s2 / n.max(1) as f64).sqrt(), mx, n)
 }
 
-/// Compare a snapshot with Ghia's tables.
-pub fn compare(p: &Params, s: &Snapshot, lid_speed: f64, re: u32) -> Result<(CavityErrors, Profile, Profile)> {
+/// Errors of given profiles (sampled at Ghia's stations) against Ghia's tables.
+pub fn errors(re: u32, su: &[(f64, f64)], sv: &[(f64, f64)]) -> Result<CavityErrors> {
     let gu = ghia_u(re)?;
     let gv = ghia_v(re)?;
-    let cu: Vec<f64> = gu.points.iter().map(|x| x.0).collect();
-    let cv: Vec<f64> = gv.points.iter().map(|x| x.0).collect();
-    let (su, _) = profiles(p, s, lid_speed, &cu);
-    let (_, sv) = profiles(p, s, lid_speed, &cv);
-    if su.iter().chain(&sv).any(|x| !x.1.is_finite()) {
+    if su.iter().chain(sv).any(|x| !x.1.is_finite()) {
         bail!("centre-line interpolation found no particles near a station: the particle field has voids");
     }
-    let (rms_u, max_u, nu) = norms(&gu.points, &su);
-    let (rms_v, max_v, nv) = norms(&gv.points, &sv);
+    let (rms_u, max_u, nu) = norms(&gu.points, su);
+    let (rms_v, max_v, nv) = norms(&gv.points, sv);
     let mut excluded = gu.excluded.clone();
     excluded.extend(gv.excluded.iter().cloned());
-    Ok((CavityErrors { re, rms_u, max_u, rms_v, max_v, stations_u: nu, stations_v: nv, excluded }, su, sv))
+    Ok(CavityErrors { re, rms_u, max_u, rms_v, max_v, stations_u: nu, stations_v: nv, excluded })
+}
+
+/// Compare one snapshot with Ghia's tables.
+pub fn compare(p: &Params, s: &Snapshot, lid_speed: f64, re: u32) -> Result<CavityErrors> {
+    let mut acc = ProfileAverage::new(re)?;
+    acc.add(p, s, lid_speed);
+    acc.errors()
+}
+
+/// Running mean of the centre-line profiles at Ghia's stations and on a fine 101-point line.
+#[derive(Clone, Debug)]
+pub struct ProfileAverage {
+    pub re: u32,
+    pub samples: usize,
+    stations_u: Vec<f64>,
+    stations_v: Vec<f64>,
+    fine: Vec<f64>,
+    sum_u: Vec<f64>,
+    sum_v: Vec<f64>,
+    sum_fu: Vec<f64>,
+    sum_fv: Vec<f64>,
+}
+
+impl ProfileAverage {
+    pub fn new(re: u32) -> Result<Self> {
+        let su: Vec<f64> = ghia_u(re)?.points.iter().map(|x| x.0).collect();
+        let sv: Vec<f64> = ghia_v(re)?.points.iter().map(|x| x.0).collect();
+        let fine: Vec<f64> = (0..=100).map(|i| i as f64 / 100.0).collect();
+        Ok(ProfileAverage {
+            re,
+            samples: 0,
+            sum_u: vec![0.0; su.len()],
+            sum_v: vec![0.0; sv.len()],
+            sum_fu: vec![0.0; fine.len()],
+            sum_fv: vec![0.0; fine.len()],
+            stations_u: su,
+            stations_v: sv,
+            fine,
+        })
+    }
+
+    pub fn add(&mut self, p: &Params, s: &Snapshot, lid_speed: f64) {
+        let (u, _) = profiles(p, s, lid_speed, &self.stations_u);
+        let (_, v) = profiles(p, s, lid_speed, &self.stations_v);
+        let (fu, fv) = profiles(p, s, lid_speed, &self.fine);
+        for (a, b) in self.sum_u.iter_mut().zip(&u) {
+            *a += b.1;
+        }
+        for (a, b) in self.sum_v.iter_mut().zip(&v) {
+            *a += b.1;
+        }
+        for (a, b) in self.sum_fu.iter_mut().zip(&fu) {
+            *a += b.1;
+        }
+        for (a, b) in self.sum_fv.iter_mut().zip(&fv) {
+            *a += b.1;
+        }
+        self.samples += 1;
+    }
+
+    fn mean(c: &[f64], s: &[f64], n: usize) -> Profile {
+        c.iter().zip(s).map(|(&c, &s)| (c, s / n.max(1) as f64)).collect()
+    }
+
+    /// Mean profiles at Ghia's stations (u(y), v(x)).
+    pub fn at_stations(&self) -> (Profile, Profile) {
+        (
+            Self::mean(&self.stations_u, &self.sum_u, self.samples),
+            Self::mean(&self.stations_v, &self.sum_v, self.samples),
+        )
+    }
+
+    /// Mean profiles on the fine line.
+    pub fn fine(&self) -> (Profile, Profile) {
+        (Self::mean(&self.fine, &self.sum_fu, self.samples), Self::mean(&self.fine, &self.sum_fv, self.samples))
+    }
+
+    pub fn errors(&self) -> Result<CavityErrors> {
+        let (u, v) = self.at_stations();
+        errors(self.re, &u, &v)
+    }
+}
+
+/// Averaging window of the cavity validation: the last 1 L/U of the run, sampled at every
+/// output time (0.1 L/U in the case files), so the profiles are those of the steady flow
+/// rather than one noisy particle snapshot.
+pub const AVERAGE_WINDOW: f64 = 1.0;
+
+/// A cavity run with its time-averaged profiles.
+pub struct CavityRun {
+    pub errors: CavityErrors,
+    pub average: ProfileAverage,
+    pub result: crate::solver::RunResult,
+    pub params: Params,
+}
+
+/// Run a cavity scene and compare the profiles averaged over the last [`AVERAGE_WINDOW`] with Ghia.
+pub fn run_case(scene: &crate::scene::Scene, opts: &crate::solver::RunOptions, re: u32) -> Result<CavityRun> {
+    let set = crate::setup::particles(scene)?;
+    let params = crate::setup::params(scene, set.len())?;
+    let lid = scene.max_wall_speed();
+    let t0 = scene.time.t_end - AVERAGE_WINDOW;
+    let mut avg = ProfileAverage::new(re)?;
+    let result = crate::solver::run_observed(scene, opts, |d, be| {
+        if d.t >= t0 - 1e-9 {
+            avg.add(&params, &be.snapshot()?, lid);
+        }
+        Ok(())
+    })?;
+    if avg.samples == 0 {
+        avg.add(&params, &result.last, lid);
+    }
+    Ok(CavityRun { errors: avg.errors()?, average: avg, result, params })
 }
 
 /// Write the profile CSV (fine sampling) and the Figure-5 style PNG against Ghia's points.
-pub fn write_profiles(dir: &Path, p: &Params, s: &Snapshot, lid_speed: f64, re: u32, label: &str) -> Result<()> {
-    let fine: Vec<f64> = (0..=100).map(|i| i as f64 / 100.0).collect();
-    let (u, v) = profiles(p, s, lid_speed, &fine);
-    let rows: Vec<Vec<f64>> = fine.iter().enumerate().map(|(i, &c)| vec![c, u[i].1, v[i].1]).collect();
+pub fn write_profiles(dir: &Path, avg: &ProfileAverage, label: &str) -> Result<()> {
+    let re = avg.re;
+    let (u, v) = avg.fine();
+    let rows: Vec<Vec<f64>> = u.iter().zip(&v).map(|(a, b)| vec![a.0, a.1, b.1]).collect();
     output::write_atomic(
         &dir.join("profiles.csv"),
         csv::table(&["coord", "u_at_x0.5", "v_at_y0.5"], &rows).as_bytes(),
     )?;
     let gu = ghia_u(re)?;
     let gv = ghia_v(re)?;
-    let chart = |title: &str, xl: &str, yl: &str, sim: Vec<(f64, f64)>, ghia: Vec<(f64, f64)>| plots::Chart {
+    let chart = |title: &str, xl: &str, yl: &str, sim: Vec<(f64, f64)>, ghia: Vec<(f64, f64)>, legend| plots::Chart {
         title: title.into(),
         x_label: xl.into(),
         y_label: yl.into(),
@@ -150,17 +259,18 @@ pub fn write_profiles(dir: &Path, p: &Params, s: &Snapshot, lid_speed: f64, re: 
             plots::Series { label: format!("sphgpu {label}"), points: sim, style: plots::Style::Line },
             plots::Series { label: "Ghia et al. 1982".into(), points: ghia, style: plots::Style::Points },
         ],
+        legend,
     };
+    // u(y) is drawn with y vertical, as in Ghia's and the paper's figures
     let cu = chart(
         &format!("u on x = 0.5, Re = {re}"),
-        "y / L",
         "u / U",
+        "y / L",
         u.iter().map(|&(c, x)| (x, c)).collect(),
         gu.points.iter().map(|&(c, x)| (x, c)).collect(),
+        plots::Legend::LowerRight,
     );
-    let cv = chart(&format!("v on y = 0.5, Re = {re}"), "x / L", "v / U", v, gv.points.clone());
-    // u(y) is drawn with y vertical, as in Ghia's and the paper's figures
-    let mut cu = cu;
-    std::mem::swap(&mut cu.x_label, &mut cu.y_label);
+    let cv =
+        chart(&format!("v on y = 0.5, Re = {re}"), "x / L", "v / U", v, gv.points.clone(), plots::Legend::LowerLeft);
     plots::panels(&dir.join("profiles.png"), &[cu, cv])
 }
