@@ -11,6 +11,7 @@ struct Params {
     float box_lo[3], box_hi[3], gravity[3];
     float wall_vel[6][3];
     float mass[MAX_PHASES], rho0[MAX_PHASES], mu[MAX_PHASES], eos_b[MAX_PHASES];
+    float st_coef, st_eps;
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
@@ -30,7 +31,7 @@ struct StepState {
 };
 
 struct StepLimits {
-    double dt_fixed, cfl, visc, force, c0, nu_max, h;
+    double dt_fixed, cfl, visc, force, c0, nu_max, h, dt_surface;
 };
 
 // Wendland C2, support 2h: W = a (1 - q/2)^4 (2q + 1).
@@ -264,6 +265,7 @@ __device__ __forceinline__ void finish_step(StepState* st, const StepLimits& L) 
         dt = L.cfl * L.h / (L.c0 + umax);
         if (L.nu_max > 0.0) dt = fmin(dt, L.visc * L.h * L.h / L.nu_max);
         if (amax > 0.0) dt = fmin(dt, L.force * sqrt(L.h / amax));
+        dt = fmin(dt, L.dt_surface);
     }
     st->dt_raw = dt;
     st->umax2 = 0u;

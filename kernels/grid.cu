@@ -44,7 +44,8 @@ extern "C" __global__ void radix_scatter(const unsigned* keys, const unsigned* v
 template <int D>
 __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const unsigned* perm, unsigned* cell_start,
                                     const float* const* xin, float* const* xout, const float* const* vin,
-                                    float* const* vout, const unsigned* id_in, unsigned* id_out) {
+                                    float* const* vout, const unsigned* id_in, unsigned* id_out,
+                                    const unsigned* ph_in, unsigned* ph_out) {
     extern __shared__ unsigned sh_hash[];  // blockDim.x + 1 entries
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned n = P.n;
@@ -66,24 +67,26 @@ __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const 
         vout[k][i] = vin[k][j];
     }
     id_out[i] = id_in[j];
+    if (ph_in) ph_out[i] = ph_in[j];  // multiphase scenes only
 }
 
 #define CRR_ARGS                                                                                                   \
     const Params P, const unsigned *hash, const unsigned *perm, unsigned *cell_start, const float *xi0,              \
         const float *xi1, const float *xi2, float *xo0, float *xo1, float *xo2, const float *vi0, const float *vi1, \
-        const float *vi2, float *vo0, float *vo1, float *vo2, const unsigned *id_in, unsigned *id_out
+        const float *vi2, float *vo0, float *vo1, float *vo2, const unsigned *id_in, unsigned *id_out, \
+        const unsigned *ph_in, unsigned *ph_out
 
 extern "C" __global__ void cell_ranges_reorder_2d(CRR_ARGS) {
     const float* xi[3] = {xi0, xi1, xi2};
     float* xo[3] = {xo0, xo1, xo2};
     const float* vi[3] = {vi0, vi1, vi2};
     float* vo[3] = {vo0, vo1, vo2};
-    cell_ranges_reorder<2>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out);
+    cell_ranges_reorder<2>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out);
 }
 extern "C" __global__ void cell_ranges_reorder_3d(CRR_ARGS) {
     const float* xi[3] = {xi0, xi1, xi2};
     float* xo[3] = {xo0, xo1, xo2};
     const float* vi[3] = {vi0, vi1, vi2};
     float* vo[3] = {vo0, vo1, vo2};
-    cell_ranges_reorder<3>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out);
+    cell_ranges_reorder<3>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out);
 }

@@ -9,10 +9,15 @@ __device__ __forceinline__ float group_sum(float v, unsigned tpp) {
     return v;
 }
 
+// Phase of particle i; `phase` is null in single-phase scenes (no array allocated).
+__device__ __forceinline__ unsigned phase_of(const unsigned* __restrict__ phase, unsigned i) {
+    return phase ? __ldg(&phase[i]) : 0u;
+}
+
 template <int D>
 __device__ void density(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                         float* __restrict__ sigma, float* __restrict__ pres, float2* __restrict__ pterm,
-                        unsigned tpp) {
+                        const unsigned* __restrict__ phase, unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float sum = 0.0f;
@@ -26,7 +31,8 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
     }
     sum = group_sum(sum, tpp);
     if (i < P.n && lane == 0) {
-        float p = tait(P.mass[0] * sum, P.rho0[0], P.eos_b[0], P.gamma, P.p_background);
+        unsigned ph = phase_of(phase, i);
+        float p = tait(P.mass[ph] * sum, P.rho0[ph], P.eos_b[ph], P.gamma, P.p_background);
         float is2 = 1.0f / (sum * sum);
         sigma[i] = sum;
         pres[i] = p;
@@ -37,21 +43,144 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
 #define DENSITY_ARGS                                                                                               \
     const Params P, const float *__restrict__ x0, const float *__restrict__ x1, const float *__restrict__ x2,      \
         const unsigned *__restrict__ cell_start, float *__restrict__ sigma, float *__restrict__ pres,             \
-        float2 *__restrict__ pterm, unsigned tpp
+        float2 *__restrict__ pterm, const unsigned *__restrict__ phase, unsigned tpp
 
 extern "C" __global__ void density_2d(DENSITY_ARGS) {
     const float* x[3] = {x0, x1, x2};
-    density<2>(P, x, cell_start, sigma, pres, pterm, tpp);
+    density<2>(P, x, cell_start, sigma, pres, pterm, phase, tpp);
 }
 extern "C" __global__ void density_3d(DENSITY_ARGS) {
     const float* x[3] = {x0, x1, x2};
-    density<3>(P, x, cell_start, sigma, pres, pterm, tpp);
+    density<3>(P, x, cell_start, sigma, pres, pterm, phase, tpp);
+}
+
+// Colour gradient (Adami, Hu & Adams 2010): grad c_i = sigma_i sum_j (1/sigma_i^2 + 1/sigma_j^2)
+// c~_ij grad W_ij, c~_ij = rho_i / (rho_i + rho_j) across phases, 0 within a phase.
+template <int D>
+__device__ void colour_gradient(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
+                                const float* __restrict__ sigma, const float2* __restrict__ pterm,
+                                const unsigned* __restrict__ phase, float* const* gc, unsigned tpp) {
+    unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
+    unsigned i = g / tpp, lane = g & (tpp - 1);
+    float acc[D] = {};
+    float si = 0.0f;
+    if (i < P.n) {
+        float xi[D];
+#pragma unroll
+        for (int k = 0; k < D; ++k) xi[k] = x[k][i];
+        float inv_h = 1.0f / P.h;
+        unsigned pi = phase[i];
+        si = sigma[i];
+        float rho_i = P.mass[pi] * si;
+        float is2 = pterm[i].y;
+        for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned) {
+            unsigned pj = __ldg(&phase[j]);
+            if (pj == pi) return;
+            float rho_j = P.mass[pj] * __ldg(&sigma[j]);
+            float c = rho_i / (rho_i + rho_j);
+            float w = (is2 + __ldg(&pterm[j]).y) * c * kernel_f(r2, inv_h, P.gfac);
+#pragma unroll
+            for (int k = 0; k < D; ++k) acc[k] += w * r[k];
+        });
+    }
+#pragma unroll
+    for (int k = 0; k < D; ++k) acc[k] = group_sum(acc[k], tpp);
+    if (i < P.n && lane == 0) {
+#pragma unroll
+        for (int k = 0; k < D; ++k) gc[k][i] = si * acc[k];
+    }
+}
+
+// Unit normal of a colour gradient, or false when |grad c| <= eps (not reliable).
+template <int D>
+__device__ __forceinline__ bool unit_normal(const float* g, float eps2, float* n) {
+    float m2 = 0.0f;
+#pragma unroll
+    for (int k = 0; k < D; ++k) m2 += g[k] * g[k];
+    if (!(m2 > eps2)) return false;
+    float inv = 1.0f / sqrtf(m2);
+#pragma unroll
+    for (int k = 0; k < D; ++k) n[k] = g[k] * inv;
+    return true;
+}
+
+// Curvature as the reproducing divergence of the normal (Adami 2010 eq. 20), reliable pairs only.
+template <int D>
+__device__ void curvature(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
+                          const float2* __restrict__ pterm, const unsigned* __restrict__ phase,
+                          const float* const* gc, float* __restrict__ kappa, unsigned tpp) {
+    unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
+    unsigned i = g / tpp, lane = g & (tpp - 1);
+    float num = 0.0f, den = 0.0f;
+    bool reliable = false;
+    if (i < P.n) {
+        float xi[D], gi[D], ni[D];
+#pragma unroll
+        for (int k = 0; k < D; ++k) {
+            xi[k] = x[k][i];
+            gi[k] = gc[k][i];
+        }
+        float eps2 = P.st_eps * P.st_eps;
+        reliable = unit_normal<D>(gi, eps2, ni);
+        if (reliable) {
+            float inv_h = 1.0f / P.h;
+            unsigned pi = phase[i];
+            for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
+                float gj[D], nj[D];
+#pragma unroll
+                for (int k = 0; k < D; ++k) gj[k] = __ldg(&gc[k][j]);
+                if (!unit_normal<D>(gj, eps2, nj)) return;
+#pragma unroll
+                for (int k = 0; k < D; ++k)
+                    if (s & (3u << (2 * k))) nj[k] = -nj[k];  // mirrored normal of a ghost image
+                float phi = __ldg(&phase[j]) == pi ? 1.0f : -1.0f;
+                float fv = kernel_f(r2, inv_h, P.gfac) * sqrtf(__ldg(&pterm[j]).y);
+                float dot = 0.0f;
+#pragma unroll
+                for (int k = 0; k < D; ++k) dot += (ni[k] - phi * nj[k]) * r[k];
+                num += dot * fv;
+                den += r2 * fv;
+            });
+        }
+    }
+    num = group_sum(num, tpp);
+    den = group_sum(den, tpp);
+    if (i < P.n && lane == 0) kappa[i] = (reliable && den != 0.0f) ? (float)D * num / den : 0.0f;
+}
+
+#define ST_ARGS                                                                                                \
+    const Params P, const float *__restrict__ x0, const float *__restrict__ x1, const float *__restrict__ x2,  \
+        const unsigned *__restrict__ cell_start, const float *__restrict__ sigma,                              \
+        const float2 *__restrict__ pterm, const unsigned *__restrict__ phase, float *gc0, float *gc1, float *gc2, \
+        float *__restrict__ kappa, unsigned tpp
+
+extern "C" __global__ void colour_gradient_2d(ST_ARGS) {
+    const float* x[3] = {x0, x1, x2};
+    float* gc[3] = {gc0, gc1, gc2};
+    colour_gradient<2>(P, x, cell_start, sigma, pterm, phase, gc, tpp);
+}
+extern "C" __global__ void colour_gradient_3d(ST_ARGS) {
+    const float* x[3] = {x0, x1, x2};
+    float* gc[3] = {gc0, gc1, gc2};
+    colour_gradient<3>(P, x, cell_start, sigma, pterm, phase, gc, tpp);
+}
+extern "C" __global__ void curvature_2d(ST_ARGS) {
+    const float* x[3] = {x0, x1, x2};
+    const float* gc[3] = {gc0, gc1, gc2};
+    curvature<2>(P, x, cell_start, pterm, phase, gc, kappa, tpp);
+}
+extern "C" __global__ void curvature_3d(ST_ARGS) {
+    const float* x[3] = {x0, x1, x2};
+    const float* gc[3] = {gc0, gc1, gc2};
+    curvature<3>(P, x, cell_start, pterm, phase, gc, kappa, tpp);
 }
 
 template <int D>
 __device__ void forces(const Params& P, const float* const* x, const float* const* v,
                        const unsigned* __restrict__ cell_start, const float2* __restrict__ pterm, float* const* acc,
-                       float* const* vout, StepState* st, const StepLimits& L, unsigned tpp) {
+                       float* const* vout, StepState* st, const StepLimits& L, const unsigned* __restrict__ phase,
+                       const float* __restrict__ sigma, const float* const* gc, const float* __restrict__ kappa,
+                       unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     bool active = i < P.n;
@@ -68,10 +197,16 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         }
         float inv_h = 1.0f / P.h;
         float2 ti = pterm[i];
-        float mu = P.mu[0];
+        unsigned pi = phase_of(phase, i);
+        float mu_i = P.mu[pi];
         for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
             float f = kernel_f(r2, inv_h, P.gfac);
             float2 tj = __ldg(&pterm[j]);
+            float mu = mu_i;
+            if (phase) {
+                float mu_j = P.mu[__ldg(&phase[j])];
+                mu = 2.0f * mu_i * mu_j / (mu_i + mu_j);  // harmonic mean across phases
+            }
             float pt = -(ti.x + tj.x) * f;
             float visc = mu * (ti.y + tj.y) * f * r2 / (r2 + P.eta2);
 #pragma unroll
@@ -86,11 +221,15 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     for (int k = 0; k < D; ++k) ai[k] = group_sum(ai[k], tpp);
     float u2 = 0.0f, a2 = 0.0f;
     if (active && lane == 0) {
-        float inv_m = 1.0f / P.mass[0];
+        unsigned pi = phase_of(phase, i);
+        float inv_m = 1.0f / P.mass[pi];
         float dt = (float)st->dt;
+        float st_fac = 0.0f;
+        if (kappa) st_fac = -P.st_coef * kappa[i] / (P.mass[pi] * sigma[i]);  // CSF: -sigma kappa grad c / rho
 #pragma unroll
         for (int k = 0; k < D; ++k) {
             float a = ai[k] * inv_m + P.gravity[k];
+            if (kappa) a += st_fac * gc[k][i];
             float vn = vi[k] + 0.5f * dt * a;
             acc[k][i] = a;
             vout[k][i] = vn;
@@ -126,19 +265,23 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     const Params P, const float *__restrict__ x0, const float *__restrict__ x1, const float *__restrict__ x2,      \
         const float *__restrict__ v0, const float *__restrict__ v1, const float *__restrict__ v2,                  \
         const unsigned *__restrict__ cell_start, const float2 *__restrict__ pterm, float *a0, float *a1, float *a2, \
-        float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, unsigned tpp
+        float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, const unsigned *__restrict__ phase, \
+        const float *__restrict__ sigma, const float *gc0, const float *gc1, const float *gc2,                    \
+        const float *__restrict__ kappa, unsigned tpp
 
 extern "C" __global__ void forces_2d(FORCE_ARGS) {
     const float* x[3] = {x0, x1, x2};
     const float* v[3] = {v0, v1, v2};
     float* a[3] = {a0, a1, a2};
     float* vo[3] = {vo0, vo1, vo2};
-    forces<2>(P, x, v, cell_start, pterm, a, vo, st, L, tpp);
+    const float* gc[3] = {gc0, gc1, gc2};
+    forces<2>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, gc, kappa, tpp);
 }
 extern "C" __global__ void forces_3d(FORCE_ARGS) {
     const float* x[3] = {x0, x1, x2};
     const float* v[3] = {v0, v1, v2};
     float* a[3] = {a0, a1, a2};
     float* vo[3] = {vo0, vo1, vo2};
-    forces<3>(P, x, v, cell_start, pterm, a, vo, st, L, tpp);
+    const float* gc[3] = {gc0, gc1, gc2};
+    forces<3>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, gc, kappa, tpp);
 }

@@ -78,8 +78,17 @@ pub struct RunArgs {
 
 #[derive(Args, Debug)]
 pub struct ValidateArgs {
-    /// Case: cavity-re100, cavity-re1000, cavity-re10000.
+    /// Case: cavity-re100, cavity-re1000, cavity-re10000, droplet.
     pub case: String,
+    /// Droplet: particles across the box (default 120, the paper's).
+    #[arg(long)]
+    pub resolution: Option<u32>,
+    /// Droplet: Lamb periods to run (default 3.5).
+    #[arg(long)]
+    pub periods: Option<f64>,
+    /// Droplet: surface-tension coefficients of the sweep, N/m (default 0.25,0.5,1,2,4).
+    #[arg(long, value_delimiter = ',')]
+    pub sigma: Vec<f64>,
     #[command(flatten)]
     pub common: CommonArgs,
     /// Output folder (default: out/validate/<case>).
@@ -187,10 +196,69 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// Droplet validation bound: |T_sph - T_Lamb| / T_Lamb (the 3% target).
+pub const DROPLET_BOUND: f64 = 0.03;
+
+fn validate_droplet(a: &ValidateArgs) -> Result<()> {
+    use crate::validate::droplet;
+    let res = a.resolution.unwrap_or(120);
+    let periods = a.periods.unwrap_or(3.5);
+    if !(periods >= 1.5) {
+        bail!("--periods {periods}: run at least 1.5 periods so the deformation crosses zero 3 times");
+    }
+    let sigmas = if a.sigma.is_empty() { droplet::SWEEP.to_vec() } else { a.sigma.clone() };
+    if let Some(s) = sigmas.iter().find(|s| !(**s > 0.0)) {
+        bail!("--sigma {s}: surface-tension coefficients must be positive (N/m)");
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join("droplet"));
+    crate::output::prepare_dir(&out)?;
+    let opts =
+        RunOptions { out_dir: None, backend: backend_options(&a.common, false)?, quiet: a.quiet, verbose: false };
+    let mut results = Vec::new();
+    println!("sigma    N      T_sph (s)  T_Lamb (s)  error    gas in  drop out  wall s");
+    for (k, &sg) in sigmas.iter().enumerate() {
+        let r = droplet::run(sg, res, periods, &opts, k == sigmas.len() / 2)?;
+        println!(
+            "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<7} {:<9} {:.1}",
+            sg,
+            r.particles,
+            r.period_sph,
+            r.period_lamb,
+            r.rel_error,
+            r.gas_inside_drop,
+            r.drop_particles_outside,
+            r.wall_seconds
+        );
+        if r.drop_particles_start != r.drop_particles_end {
+            bail!(
+                "droplet sigma = {sg}: drop particle count changed from {} to {}",
+                r.drop_particles_start,
+                r.drop_particles_end
+            );
+        }
+        results.push(r);
+    }
+    droplet::write_outputs(&out, &results)?;
+    let worst = results.iter().map(|r| r.rel_error.abs()).fold(0.0, f64::max);
+    println!(
+        "worst period error {:.2}% (bound {:.0}%); output in {}",
+        100.0 * worst,
+        100.0 * DROPLET_BOUND,
+        out.display()
+    );
+    if worst > DROPLET_BOUND {
+        bail!("droplet: period error {:.2}% above the {:.0}% bound", 100.0 * worst, 100.0 * DROPLET_BOUND);
+    }
+    Ok(())
+}
+
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
+    if a.case == "droplet" {
+        return validate_droplet(&a);
+    }
     let case = CASES.iter().find(|c| c.name == a.case).ok_or_else(|| {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
-        anyhow!("unknown validation case `{}`: choose one of {}", a.case, names.join(", "))
+        anyhow!("unknown validation case `{}`: choose one of {}, droplet", a.case, names.join(", "))
     })?;
     let mut scene = Scene::from_toml(case.scene, case.name)?.with_overrides(&a.sets)?;
     if scene.name.is_empty() {

@@ -60,13 +60,27 @@ pub struct Params {
     pub rho0: [f32; MAX_PHASES],
     /// Dynamic viscosity of each phase (Pa s).
     pub mu: [f32; MAX_PHASES],
-    /// Tait stiffness B = c^2 rho0 / gamma of each phase (Pa).
+    /// Tait stiffness B of each phase (Pa): one B = c0^2 rho_max / gamma for all phases, so the
+    /// phases share one pressure scale (Hu & Adams); the lighter phases are the stiffer in sound speed.
     pub eos_b: [f32; MAX_PHASES],
+    /// Surface-tension coefficient sigma (N/m); 0 = no surface tension stages.
+    pub st_coef: f32,
+    /// Colour-gradient magnitude above which a particle's interface normal is reliable (1/m).
+    pub st_eps: f32,
 }
 
 impl Params {
     pub fn dim(&self) -> usize {
         self.dim as usize
+    }
+    /// Phase of particle i given the (possibly empty, single-phase) phase array.
+    #[inline(always)]
+    pub fn phase_of(phase: &[u32], i: usize) -> usize {
+        if phase.is_empty() {
+            0
+        } else {
+            phase[i] as usize
+        }
     }
     pub fn has_wall(&self, axis: usize, high: bool) -> bool {
         self.walls & wall_bit(axis, high) != 0

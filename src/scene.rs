@@ -38,11 +38,55 @@ pub struct Scene {
     /// Body acceleration (m/s^2), one entry per axis (default: zero, and the gravity term is skipped).
     #[serde(default)]
     pub gravity: Vec<f64>,
+    /// Surface tension between phases (continuum surface force); off by default.
+    #[serde(default)]
+    pub surface_tension: SurfaceTension,
+    /// Initial velocity field (default: at rest).
+    #[serde(default)]
+    pub initial_velocity: InitialVelocity,
     /// Time stepping.
     pub time: Time,
     /// Output files.
     #[serde(default)]
     pub output: Output,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceTension {
+    /// Surface-tension coefficient sigma (N/m, or N in 2D per unit depth); 0 (default) = off, and
+    /// the colour-gradient and curvature stages are neither allocated nor run.
+    #[serde(default)]
+    pub coefficient: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct InitialVelocity {
+    /// "rest" (default) or "drop_mode2": the divergence-free mode-2 perturbation of an
+    /// oscillating drop (Szewc 2014 eq. 18), u = u0 (x/r0)(1 - y^2/(r0 r)) e^(-r/r0),
+    /// v = -u0 (y/r0)(1 - x^2/(r0 r)) e^(-r/r0), with x, y relative to `center`.
+    #[serde(default = "default_rest")]
+    pub kind: String,
+    /// Centre of the perturbation (m).
+    #[serde(default)]
+    pub center: Vec<f64>,
+    /// Amplitude u0 (m/s).
+    #[serde(default)]
+    pub amplitude: f64,
+    /// Decay length r0 (m).
+    #[serde(default)]
+    pub r0: f64,
+}
+
+fn default_rest() -> String {
+    "rest".into()
+}
+
+impl Default for InitialVelocity {
+    fn default() -> Self {
+        InitialVelocity { kind: default_rest(), center: Vec::new(), amplitude: 0.0, r0: 0.0 }
+    }
 }
 
 fn default_dim() -> u32 {
@@ -126,10 +170,40 @@ pub struct Fill {
     /// Phase index (0-based) of the particles in this region (default 0).
     #[serde(default)]
     pub phase: u32,
-    /// Lower corner of an axis-aligned box region (m).
+    /// Lower corner of an axis-aligned box region (m); with `max`. Leave out for a circle.
+    #[serde(default)]
     pub min: Vec<f64>,
     /// Upper corner of an axis-aligned box region (m).
+    #[serde(default)]
     pub max: Vec<f64>,
+    /// Centre of a circular (2D) or spherical (3D) region (m); with `radius`.
+    #[serde(default)]
+    pub center: Vec<f64>,
+    /// Radius of a circular or spherical region (m).
+    #[serde(default)]
+    pub radius: f64,
+}
+
+impl Fill {
+    /// Is the point `x` (dim entries) inside the region?
+    pub fn contains(&self, x: &[f64]) -> bool {
+        if self.radius > 0.0 {
+            x.iter().zip(&self.center).map(|(a, c)| (a - c) * (a - c)).sum::<f64>() < self.radius * self.radius
+        } else {
+            x.iter().enumerate().all(|(a, &v)| v >= self.min[a] && v < self.max[a])
+        }
+    }
+    /// Bounding box of the region.
+    pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        if self.radius > 0.0 {
+            (
+                self.center.iter().map(|c| c - self.radius).collect(),
+                self.center.iter().map(|c| c + self.radius).collect(),
+            )
+        } else {
+            (self.min.clone(), self.max.clone())
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -405,9 +479,6 @@ impl Scene {
         if self.phases.len() > crate::params::MAX_PHASES {
             bail!("{} phases given: at most {} are supported", self.phases.len(), crate::params::MAX_PHASES);
         }
-        if self.phases.len() > 1 {
-            bail!("{} phases given: multiphase flow is not in this build yet; use one [[phase]]", self.phases.len());
-        }
         for (i, p) in self.phases.iter().enumerate() {
             if !(p.density > 0.0 && p.density.is_finite()) {
                 bail!("phase[{i}].density = {}: must be a positive density (kg/m^3)", p.density);
@@ -425,21 +496,60 @@ impl Scene {
                     self.phases.len() - 1
                 );
             }
-            if f.min.len() != d || f.max.len() != d {
-                bail!("fill[{i}]: min and max need {d} entries each");
+            let circle = f.radius != 0.0 || !f.center.is_empty();
+            if circle {
+                if !f.min.is_empty() || !f.max.is_empty() {
+                    bail!(
+                        "fill[{i}]: give either min and max (a box) or center and radius (a circle/sphere), not both"
+                    );
+                }
+                if f.center.len() != d {
+                    bail!("fill[{i}].center needs {d} entries (m)");
+                }
+                if !(f.radius > 0.0 && f.radius.is_finite()) {
+                    bail!("fill[{i}].radius = {}: must be a positive length (m)", f.radius);
+                }
+            } else {
+                if f.min.len() != d || f.max.len() != d {
+                    bail!("fill[{i}]: min and max need {d} entries each (or give center and radius)");
+                }
+                if f.min.iter().zip(&f.max).any(|(a, b)| !(b > a)) {
+                    bail!("fill[{i}]: max must exceed min on every axis");
+                }
             }
-            if f.min.iter().zip(&f.max).any(|(a, b)| !(b > a)) {
-                bail!("fill[{i}]: max must exceed min on every axis");
-            }
-            if f.min.iter().zip(&f.max).zip(&self.domain.size).any(|((lo, hi), side)| !(*hi > 0.0 && *lo < *side)) {
+            let (lo, hi) = f.bounds();
+            if lo.iter().zip(&hi).zip(&self.domain.size).any(|((lo, hi), side)| !(*hi > 0.0 && *lo < *side)) {
                 let bx: Vec<String> = self.domain.size.iter().map(|s| format!("[0, {s}]")).collect();
                 bail!(
                     "fill[{i}] (min {:?}, max {:?}) lies entirely outside the box {}: move it inside or remove it",
-                    f.min,
-                    f.max,
+                    lo,
+                    hi,
                     bx.join(" x ")
                 );
             }
+        }
+        let st = self.surface_tension.coefficient;
+        if !(st >= 0.0 && st.is_finite()) {
+            bail!("surface_tension.coefficient = {st}: must be >= 0 (N/m); 0 turns surface tension off");
+        }
+        if st > 0.0 && self.phases.len() < 2 {
+            bail!("surface_tension.coefficient = {st} in a one-phase scene: surface tension acts between phases; add a second [[phase]] or set it to 0");
+        }
+        let iv = &self.initial_velocity;
+        match iv.kind.as_str() {
+            "rest" => {}
+            "drop_mode2" => {
+                if d != 2 {
+                    bail!("initial_velocity.kind = \"drop_mode2\" is a 2D field: use dim = 2");
+                }
+                if iv.center.len() != d {
+                    bail!("initial_velocity.center needs {d} entries (m)");
+                }
+                if !(iv.r0 > 0.0 && iv.r0.is_finite() && iv.amplitude.is_finite()) {
+                    bail!("initial_velocity: r0 must be a positive length (m) and amplitude finite (m/s)");
+                }
+            }
+            other => bail!("initial_velocity.kind = \"{other}\": use \"rest\" or \"drop_mode2\""),
         }
         let e = &self.eos;
         if !(e.sound_speed > 0.0 && e.sound_speed.is_finite()) {
@@ -508,6 +618,19 @@ impl Scene {
         } else {
             ((self.output.vtk_interval / self.output_interval()).round() as usize).max(1)
         }
+    }
+
+    /// Largest sound speed of any phase (m/s): sqrt(gamma B / rho0) with the shared stiffness
+    /// B = c0^2 rho_max / gamma, i.e. c0 sqrt(rho_max / rho_min).
+    pub fn max_sound_speed(&self) -> f64 {
+        let rmax = self.phases.iter().map(|p| p.density).fold(0.0, f64::max);
+        let rmin = self.phases.iter().map(|p| p.density).fold(f64::INFINITY, f64::min);
+        self.eos.sound_speed * (rmax / rmin).sqrt()
+    }
+
+    /// Largest speed expected from the scene's forcing (m/s): walls and the initial field.
+    pub fn velocity_scale(&self) -> f64 {
+        self.max_wall_speed().max(self.initial_velocity.amplitude.abs())
     }
 
     /// Largest wall speed (m/s): the velocity scale of a lid-driven flow.

@@ -63,16 +63,12 @@ pub fn particles(scene: &Scene) -> Result<ParticleSet> {
                     Some(0)
                 } else {
                     // later regions win, so a droplet listed after its surroundings overrides them
-                    scene
-                        .fill
-                        .iter()
-                        .rev()
-                        .find(|f| (0..d).all(|a| x[a] >= f.min[a] && x[a] < f.max[a]))
-                        .map(|f| f.phase)
+                    scene.fill.iter().rev().find(|f| f.contains(&x[..d])).map(|f| f.phase)
                 };
                 if let Some(ph) = phase {
                     set.pos.extend(x[..d].iter().map(|&c| c as f32));
-                    set.vel.extend(std::iter::repeat_n(0.0f32, d));
+                    let u = initial_velocity(scene, &x[..d]);
+                    set.vel.extend(u[..d].iter().map(|&c| c as f32));
                     set.phase.push(ph);
                 }
             }
@@ -85,6 +81,24 @@ pub fn particles(scene: &Scene) -> Result<ParticleSet> {
         bail!("{} particles exceed this build's limit of 2^31", set.len());
     }
     Ok(set)
+}
+
+/// The scene's initial velocity at `x`.
+pub fn initial_velocity(scene: &Scene, x: &[f64]) -> [f64; 3] {
+    let iv = &scene.initial_velocity;
+    match iv.kind.as_str() {
+        "drop_mode2" => {
+            let (dx, dy) = (x[0] - iv.center[0], x[1] - iv.center[1]);
+            let r = (dx * dx + dy * dy).sqrt();
+            if r == 0.0 {
+                return [0.0; 3];
+            }
+            let (u0, r0) = (iv.amplitude, iv.r0);
+            let e = (-r / r0).exp();
+            [u0 * dx / r0 * (1.0 - dy * dy / (r0 * r)) * e, -u0 * dy / r0 * (1.0 - dx * dx / (r0 * r)) * e, 0.0]
+        }
+        _ => [0.0; 3],
+    }
 }
 
 /// Build the constants struct for a validated scene.
@@ -137,12 +151,17 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
         }
     }
     let sigma0 = lattice_sum(d, dr, h);
+    let rho_max = scene.phases.iter().map(|ph| ph.density).fold(0.0, f64::max);
+    let b = eos::tait_b(scene.eos.sound_speed, rho_max, scene.eos.gamma) as f32;
     for (i, ph) in scene.phases.iter().enumerate().take(MAX_PHASES) {
         p.rho0[i] = ph.density as f32;
         p.mass[i] = (ph.density / sigma0) as f32;
         p.mu[i] = ph.viscosity as f32;
-        p.eos_b[i] = eos::tait_b(scene.eos.sound_speed, ph.density, scene.eos.gamma) as f32;
+        p.eos_b[i] = b;
     }
+    p.st_coef = scene.surface_tension.coefficient as f32;
+    // threshold of a reliable interface normal, |grad c| > 0.01 / h (pysph's examples; notes (c))
+    p.st_eps = (0.01 / h) as f32;
     Ok(*p)
 }
 

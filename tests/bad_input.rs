@@ -20,7 +20,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     (
         "unknown_key.toml",
         "tests/bad/unknown_key.toml: line 5, column 1: unknown field `foo`, expected one of `version`, `name`, \
-         `dim`, `domain`, `particles`, `phase`, `fill`, `eos`, `gravity`, `time`, `output` (remove it or fix its spelling",
+         `dim`, `domain`, `particles`, `phase`, `fill`, `eos`, `gravity`, `surface_tension`, `initial_velocity`, `time`, `output` (remove it or fix its spelling",
     ),
     (
         "unknown_key_nested.toml",
@@ -66,7 +66,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
         "domain.size[1] = 0.25 is smaller than two kernel supports (4h = 0.5000): raise the resolution or lower h_over_dr",
     ),
     ("wall_z_2d.toml", "domain.wall_velocity.z_min/z_max given in a 2D scene: remove them or set dim = 3"),
-    ("two_phases.toml", "2 phases given: multiphase flow is not in this build yet; use one [[phase]]"),
+    ("too_many_phases.toml", "5 phases given: at most 4 are supported"),
 ];
 
 /// A command-line case. In `args`, `{out}` is a fresh folder that does not exist yet and `{file}` a
@@ -166,7 +166,7 @@ const CLI_CASES: &[CliCase] = &[
     ),
     cli(
         &["validate", "nosuchcase", "--backend", "cpu", "-q", "--out", "{out}"],
-        &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000"],
+        &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000, droplet"],
     ),
 ];
 

@@ -55,3 +55,26 @@ fn cpu_and_cuda_agree_after_1_10_1000_steps() {
     }
     let _ = backend::Diagnostics::default();
 }
+
+/// Two phases with surface tension (the droplet at 40 x 40): exercises the phase arrays, the
+/// harmonic-mean viscosity and the colour-gradient and curvature kernels on both backends.
+#[test]
+fn cpu_and_cuda_agree_on_the_droplet() {
+    if common::backend(BackendChoice::Cuda).is_none() {
+        return;
+    }
+    let scene =
+        sphgpu::validate::droplet::scene(1.0, 40, 1.0).unwrap().with_overrides(&["time.dt=5e-6".into()]).unwrap();
+    let steps = [1u64, 10, 100];
+    let c = run(BackendChoice::Cpu, &scene, &steps);
+    let g = run(BackendChoice::Cuda, &scene, &steps);
+    let bounds = [(1e-5, 1e-6), (1e-4, 1e-5), (1e-3, 1e-4)];
+    for (k, &s) in steps.iter().enumerate() {
+        assert_eq!(c[k].phase, g[k].phase, "phases by id after {s} steps");
+        let dv = rel_l2(&c[k].vel, &g[k].vel);
+        let dr = rel_l2(&c[k].rho, &g[k].rho);
+        eprintln!("droplet parity after {s:>4} steps: rel L2 velocity {dv:.3e}, density {dr:.3e}");
+        assert!(dv <= bounds[k].0, "velocity after {s} steps: {dv:.3e} > {:.0e}", bounds[k].0);
+        assert!(dr <= bounds[k].1, "density after {s} steps: {dr:.3e} > {:.0e}", bounds[k].1);
+    }
+}

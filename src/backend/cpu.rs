@@ -188,6 +188,12 @@ impl<const D: usize> View<'_, D> {
     }
 }
 
+/// Harmonic mean 2 a b / (a + b) of two viscosities (Hu & Adams; physics_notes (b)).
+#[inline(always)]
+pub fn harmonic_mean(a: f32, b: f32) -> f32 {
+    2.0 * a * b / (a + b)
+}
+
 /// Raw pointer that may be shared between rayon tasks writing disjoint elements.
 #[derive(Clone, Copy)]
 struct SharedMut<T>(*mut T);
@@ -213,6 +219,12 @@ pub struct Cpu<const D: usize> {
     /// (p / sigma^2, 1 / sigma^2) per particle, for the force loop.
     pterm: Vec<[f32; 2]>,
     id: Vec<u32>,
+    /// Phase of each particle; empty in single-phase scenes (nothing allocated, phase 0).
+    phase: Vec<u32>,
+    phase_tmp: Vec<u32>,
+    /// Colour gradient grad c and curvature div n (surface tension only; else empty).
+    gradc: Vec<[f32; D]>,
+    kappa: Vec<f32>,
     keys: Vec<u64>,
     hash: Vec<u32>,
     x_tmp: Vec<[f32; D]>,
@@ -244,6 +256,9 @@ impl<const D: usize> Cpu<D> {
         }
         let nc = params.ncell_total as usize;
         let img_vel = (0..64).map(|s| twice_wall_velocity::<D>(params, s)).collect();
+        let multi = params.nphase > 1;
+        let st_on = params.st_coef > 0.0;
+        let phase = if multi { set.phase.clone() } else { Vec::new() };
         let mut me = Cpu {
             p: *params,
             st,
@@ -254,6 +269,10 @@ impl<const D: usize> Cpu<D> {
             pres: vec![0.0; n],
             pterm: vec![[0.0; 2]; n],
             id: (0..n as u32).collect(),
+            phase_tmp: vec![0; phase.len()],
+            phase,
+            gradc: if st_on { vec![[0.0; D]; n] } else { Vec::new() },
+            kappa: if st_on { vec![0.0; n] } else { Vec::new() },
             keys: vec![0; n],
             hash: vec![0; n],
             x_tmp: vec![[0.0; D]; n],
@@ -278,6 +297,10 @@ impl<const D: usize> Cpu<D> {
         self.sort();
         self.cell_ranges();
         self.density();
+        if self.p.st_coef > 0.0 {
+            self.colour_gradient();
+            self.curvature();
+        }
         self.forces();
     }
 
@@ -306,6 +329,15 @@ impl<const D: usize> Cpu<D> {
         std::mem::swap(&mut self.x, &mut self.x_tmp);
         std::mem::swap(&mut self.v, &mut self.v_tmp);
         std::mem::swap(&mut self.id, &mut self.id_tmp);
+        if !self.phase.is_empty() {
+            let (ph, keys) = (&self.phase, &self.keys);
+            self.phase_tmp
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(k, t)| *t = ph[keys[k] as u32 as usize]);
+            std::mem::swap(&mut self.phase, &mut self.phase_tmp);
+        }
         self.counters.sort += t0.elapsed();
     }
 
@@ -334,12 +366,14 @@ impl<const D: usize> Cpu<D> {
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
         let inv_h = 1.0 / p.h;
+        let phase = &self.phase;
         (&mut self.sigma, &mut self.pres, &mut self.pterm).into_par_iter().enumerate().with_min_len(256).for_each(
             |(i, (s, pr, pt))| {
                 let mut sum = 0.0f32;
                 view.visit(i, |_, _, r2, _| sum += kernel::w(r2, inv_h, p.w_norm));
                 *s = sum;
-                *pr = eos::pressure(p.mass[0] * sum, p.rho0[0], p.eos_b[0], p.gamma, p.p_background);
+                let ph = Params::phase_of(phase, i);
+                *pr = eos::pressure(p.mass[ph] * sum, p.rho0[ph], p.eos_b[ph], p.gamma, p.p_background);
                 let is2 = 1.0 / (sum * sum);
                 *pt = [*pr * is2, is2];
             },
@@ -351,17 +385,19 @@ impl<const D: usize> Cpu<D> {
         let t0 = Instant::now();
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
-        let (pterm, v, img_vel) = (&self.pterm, &self.v, &self.img_vel);
+        let (pterm, v, img_vel, phase) = (&self.pterm, &self.v, &self.img_vel, &self.phase);
+        let (sigma, gradc, kappa) = (&self.sigma, &self.gradc, &self.kappa);
         let inv_h = 1.0 / p.h;
-        let mu = p.mu[0];
-        let inv_m = 1.0 / p.mass[0];
+        let multi = !phase.is_empty();
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
             let ti = pterm[i];
             let vi = v[i];
+            let pi = Params::phase_of(phase, i);
             let mut acc = [0.0f32; D];
             view.visit(i, |j, r, r2, s| {
                 let f = kernel::grad_factor(r2, inv_h, p.gfac);
                 let tj = pterm[j];
+                let mu = if multi { harmonic_mean(p.mu[pi], p.mu[phase[j] as usize]) } else { p.mu[0] };
                 let pres_term = -(ti[0] + tj[0]) * f;
                 let visc = mu * (ti[1] + tj[1]) * f * r2 / (r2 + p.eta2);
                 let vj = v[j];
@@ -370,11 +406,104 @@ impl<const D: usize> Cpu<D> {
                     acc[k] += pres_term * r[k] + visc * (vi[k] - vjk);
                 }
             });
+            let inv_m = 1.0 / p.mass[pi];
             for k in 0..D {
                 ai[k] = acc[k] * inv_m + p.gravity[k];
             }
+            if !kappa.is_empty() {
+                // CSF (Adami, Hu & Adams 2010): a = -sigma kappa grad c / rho
+                let rho = p.mass[pi] * sigma[i];
+                let fac = -p.st_coef * kappa[i] / rho;
+                for k in 0..D {
+                    ai[k] += fac * gradc[i][k];
+                }
+            }
         });
         self.counters.forces += t0.elapsed();
+    }
+
+    /// Colour gradient (Adami, Hu & Adams 2010 eq. 14-15, physics_notes (c)):
+    /// grad c_i = sigma_i sum_j (1/sigma_i^2 + 1/sigma_j^2) c~_ij grad W_ij, with
+    /// c~_ij = rho_i / (rho_i + rho_j) for j in another phase, else 0.
+    fn colour_gradient(&mut self) {
+        let t0 = Instant::now();
+        let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
+        let p = &self.p;
+        let (pterm, sigma, phase) = (&self.pterm, &self.sigma, &self.phase);
+        let inv_h = 1.0 / p.h;
+        self.gradc.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, g)| {
+            let pi = phase[i];
+            let rho_i = p.mass[pi as usize] * sigma[i];
+            let mut acc = [0.0f32; D];
+            view.visit(i, |j, r, r2, _| {
+                let pj = phase[j];
+                if pj == pi {
+                    return;
+                }
+                let rho_j = p.mass[pj as usize] * sigma[j];
+                let c = rho_i / (rho_i + rho_j);
+                let w = (pterm[i][1] + pterm[j][1]) * c * kernel::grad_factor(r2, inv_h, p.gfac);
+                for k in 0..D {
+                    acc[k] += w * r[k];
+                }
+            });
+            for k in 0..D {
+                g[k] = sigma[i] * acc[k];
+            }
+        });
+        self.counters.surface_tension += t0.elapsed();
+    }
+
+    /// Curvature by the reproducing divergence of the normal (Adami 2010 eq. 20):
+    /// kappa_i = d sum_j (n_i - phi_ij n_j) . grad W_ij V_j / sum_j r_ij . grad W_ij V_j over
+    /// pairs whose normals are both reliable (|grad c| > eps); phi = -1 across the interface.
+    fn curvature(&mut self) {
+        let t0 = Instant::now();
+        let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
+        let p = &self.p;
+        let (pterm, gradc, phase) = (&self.pterm, &self.gradc, &self.phase);
+        let inv_h = 1.0 / p.h;
+        let eps2 = p.st_eps * p.st_eps;
+        let unit = |g: &[f32; D]| -> Option<[f32; D]> {
+            let m2: f32 = g.iter().map(|c| c * c).sum();
+            if m2 > eps2 {
+                let inv = 1.0 / m2.sqrt();
+                let mut n = *g;
+                for c in n.iter_mut() {
+                    *c *= inv;
+                }
+                Some(n)
+            } else {
+                None
+            }
+        };
+        self.kappa.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, kap)| {
+            let Some(ni) = unit(&gradc[i]) else {
+                *kap = 0.0;
+                return;
+            };
+            let (mut num, mut den) = (0.0f32, 0.0f32);
+            view.visit(i, |j, r, r2, s| {
+                let Some(mut nj) = unit(&gradc[j]) else { return };
+                // a ghost image carries the mirrored normal
+                for k in 0..D {
+                    if s & (0b11 << (2 * k)) != 0 {
+                        nj[k] = -nj[k];
+                    }
+                }
+                let phi = if phase[j] == phase[i] { 1.0 } else { -1.0 };
+                // V_j grad W_ij = F r_ij / sigma_j, and 1/sigma_j = sqrt(pterm[j][1])
+                let fv = kernel::grad_factor(r2, inv_h, p.gfac) * pterm[j][1].sqrt();
+                let mut dot = 0.0f32;
+                for k in 0..D {
+                    dot += (ni[k] - phi * nj[k]) * r[k];
+                }
+                num += dot * fv;
+                den += r2 * fv;
+            });
+            *kap = if den != 0.0 { D as f32 * num / den } else { 0.0 };
+        });
+        self.counters.surface_tension += t0.elapsed();
     }
 
     /// v += dt/2 a; x += dt v, reflecting particles that crossed a wall. Returns crossings.
@@ -506,9 +635,9 @@ impl<const D: usize> Backend for Cpu<D> {
         let mut s = Snapshot { dim: D, time: self.t, step: self.step, id: self.id.clone(), ..Default::default() };
         s.pos = bytemuck::cast_slice(&self.x).to_vec();
         s.vel = bytemuck::cast_slice(&self.v).to_vec();
-        s.rho = self.sigma.iter().map(|&x| x * self.p.mass[0]).collect();
+        s.rho = (0..n).map(|i| self.sigma[i] * self.p.mass[Params::phase_of(&self.phase, i)]).collect();
         s.p = self.pres.clone();
-        s.phase = vec![0; n];
+        s.phase = if self.phase.is_empty() { vec![0; n] } else { self.phase.clone() };
         Ok(s)
     }
     fn diagnostics(&mut self) -> Result<Diagnostics> {
@@ -517,8 +646,8 @@ impl<const D: usize> Backend for Cpu<D> {
             bytemuck::cast_slice(&self.x),
             bytemuck::cast_slice(&self.v),
             &self.sigma,
-            self.p.mass[0] as f64,
-            self.p.rho0[0] as f64,
+            &self.phase,
+            &self.p,
         );
         Ok(Diagnostics {
             t: self.t,
@@ -539,6 +668,9 @@ impl<const D: usize> Backend for Cpu<D> {
     fn memory_bytes(&self) -> u64 {
         let n = self.x.len() as u64;
         let d = D as u64;
-        n * (4 * d * 5 + 4 * 4 + 4 * 3 + 8) + 4 * self.cell_start.len() as u64
+        n * (4 * d * 5 + 4 * 4 + 4 * 3 + 8)
+            + 4 * (self.phase.len() + self.phase_tmp.len() + self.kappa.len()) as u64
+            + 4 * d * self.gradc.len() as u64
+            + 4 * self.cell_start.len() as u64
     }
 }

@@ -73,6 +73,7 @@ pub struct StepLimits {
     pub c0: f64,
     pub nu_max: f64,
     pub h: f64,
+    pub dt_surface: f64,
 }
 
 // SAFETY: plain #[repr(C)] structs of 4- and 8-byte scalars with the same layout as the CUDA
@@ -277,6 +278,11 @@ struct Buffers {
     /// (p / sigma^2, 1 / sigma^2) per particle, float2.
     pterm: CudaSlice<f32>,
     id: [CudaSlice<u32>; 2],
+    /// Phase ids (multiphase scenes only).
+    phase: Option<[CudaSlice<u32>; 2]>,
+    /// Colour gradient and curvature (surface tension only).
+    gradc: Option<[CudaSlice<f32>; 3]>,
+    kappa: Option<CudaSlice<f32>>,
     keys: [CudaSlice<u32>; 2],
     vals: [CudaSlice<u32>; 2],
     hist: CudaSlice<u32>,
@@ -294,6 +300,10 @@ struct Ptrs {
     pres: u64,
     pterm: u64,
     id: [u64; 2],
+    /// 0 (null) when not allocated.
+    phase: [u64; 2],
+    gradc: [u64; 3],
+    kappa: u64,
     keys: [u64; 2],
     vals: [u64; 2],
     hist: u64,
@@ -396,6 +406,9 @@ impl Cuda {
             pres: a(n, "pressure")?,
             pterm: a(2 * n, "pressure terms")?,
             id: [au(n, "ids")?, au(n, "ids")?],
+            phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
+            gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
+            kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
             keys: [au(n, "sort keys")?, au(n, "sort keys")?],
             vals: [au(n, "sort values")?, au(n, "sort values")?],
             hist: au(16 * ntile, "radix histogram")?,
@@ -416,6 +429,9 @@ impl Cuda {
             pres: ptr(&bufs.pres, s),
             pterm: ptr(&bufs.pterm, s),
             id: [ptr(&bufs.id[0], s), ptr(&bufs.id[1], s)],
+            phase: bufs.phase.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
+            gradc: bufs.gradc.as_ref().map_or([0; 3], p3),
+            kappa: bufs.kappa.as_ref().map_or(0, |b| ptr(b, s)),
             keys: [ptr(&bufs.keys[0], s), ptr(&bufs.keys[1], s)],
             vals: [ptr(&bufs.vals[0], s), ptr(&bufs.vals[1], s)],
             hist: ptr(&bufs.hist, s),
@@ -431,6 +447,7 @@ impl Cuda {
             c0: st.c0,
             nu_max: nu_max as f64,
             h: params.h as f64,
+            dt_surface: st.dt_surface,
         };
         let bits = 32 - (params.ncell_total.max(2) - 1).leading_zeros();
         let sms = ctx.attribute(CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MULTIPROCESSOR_COUNT).unwrap_or(100) as usize;
@@ -480,6 +497,9 @@ impl Cuda {
         }
         let ids: Vec<u32> = (0..n as u32).collect();
         self.stream.memcpy_htod(&ids, &mut self.bufs.id[0]).map_err(|e| drv(e, "uploading ids"))?;
+        if let Some(ph) = self.bufs.phase.as_mut() {
+            self.stream.memcpy_htod(&set.phase, &mut ph[0]).map_err(|e| drv(e, "uploading phases"))?;
+        }
         self.stream.synchronize().map_err(|e| drv(e, "uploading particles"))?;
         Ok(())
     }
@@ -607,8 +627,9 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.vel[1][k]);
         }
-        l.arg(&pr.id[par]).arg(&pr.id[q]);
-        // SAFETY: n-element buffers, cell_start has ncell_total + 1 entries; dynamic shared
+        l.arg(&pr.id[par]).arg(&pr.id[q]).arg(&pr.phase[par]).arg(&pr.phase[q]);
+        // SAFETY: n-element buffers (phase pointers null in single-phase scenes, never read then),
+        // cell_start has ncell_total + 1 entries; dynamic shared
         // memory holds block + 1 hashes.
         unsafe { l.launch(self.cfg(grid, b, 4 * (b + 1))) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
         mark(&mut events)?;
@@ -621,9 +642,29 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.pos[q][k]);
         }
-        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&tpp);
+        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp);
         // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
         unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
+        mark(&mut events)?;
+        // 4b. surface tension: colour gradient, then curvature (only when the scene has it)
+        if self.bufs.kappa.is_some() {
+            for stage in ["colour_gradient", "curvature"] {
+                let f = self.f(&fname(stage, d));
+                let mut l = s.launch_builder(f);
+                l.arg(&self.p);
+                for k in 0..3 {
+                    l.arg(&pr.pos[q][k]);
+                }
+                l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pterm).arg(&pr.phase[q]);
+                for k in 0..3 {
+                    l.arg(&pr.gradc[k]);
+                }
+                l.arg(&pr.kappa).arg(&tpp);
+                // SAFETY: surface tension implies two phases, so phase, gradc and kappa are
+                // allocated n-element buffers; matches ST_ARGS in kernels/sph.cu.
+                unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, stage))?;
+            }
+        }
         mark(&mut events)?;
         // 5. forces + closing half kick + dt reduction; the last block finishes the step
         let f = self.f(&fname("forces", d));
@@ -642,8 +683,13 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.vel[0][k]);
         }
-        l.arg(&pr.state).arg(&self.limits).arg(&tpp);
-        // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same.
+        l.arg(&pr.state).arg(&self.limits).arg(&pr.phase[q]).arg(&pr.sigma);
+        for k in 0..3 {
+            l.arg(&pr.gradc[k]);
+        }
+        l.arg(&pr.kappa).arg(&tpp);
+        // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same; the
+        // optional buffers are null exactly when the scene does not use them.
         unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "forces"))?;
         mark(&mut events)?;
         Ok(())
@@ -664,7 +710,8 @@ impl Cuda {
                 self.counters.sort += ms(1, 2);
                 self.counters.cell_ranges += ms(2, 3);
                 self.counters.density += ms(3, 4);
-                self.counters.forces += ms(4, 5); // includes the dt reduction (fused)
+                self.counters.surface_tension += ms(4, 5);
+                self.counters.forces += ms(5, 6); // includes the dt reduction (fused)
                 self.parity ^= 1;
                 left -= 1;
                 continue;
@@ -715,6 +762,14 @@ impl Cuda {
     /// Ids of the particles in the current order.
     pub fn ids(&self) -> Result<Vec<u32>> {
         self.download(&self.bufs.id[self.parity], "downloading ids")
+    }
+
+    /// Phase ids in the current order (empty in single-phase scenes).
+    fn phases(&self) -> Result<Vec<u32>> {
+        match &self.bufs.phase {
+            Some(b) => self.download(&b[self.parity], "downloading phases"),
+            None => Ok(Vec::new()),
+        }
     }
 
     /// Memory the driver reports as taken by this backend's buffers (bytes).
@@ -773,6 +828,7 @@ impl Backend for Cuda {
     }
     fn snapshot(&mut self) -> Result<Snapshot> {
         let st = self.read_state()?;
+        let phase = self.phases()?;
         let sigma = self.download(&self.bufs.sigma, "downloading density")?;
         let p = self.download(&self.bufs.pres, "downloading pressure")?;
         Ok(Snapshot {
@@ -782,9 +838,9 @@ impl Backend for Cuda {
             id: self.ids()?,
             pos: self.interleave(&self.bufs.pos[self.parity])?,
             vel: self.interleave(&self.bufs.vel[0])?,
-            rho: sigma.iter().map(|s| s * self.p.mass[0]).collect(),
+            rho: sigma.iter().enumerate().map(|(i, s)| s * self.p.mass[Params::phase_of(&phase, i)]).collect(),
             p,
-            phase: vec![0; self.n as usize],
+            phase: if phase.is_empty() { vec![0; self.n as usize] } else { phase },
         })
     }
     fn diagnostics(&mut self) -> Result<Diagnostics> {
@@ -792,7 +848,8 @@ impl Backend for Cuda {
         let pos = self.interleave(&self.bufs.pos[self.parity])?;
         let vel = self.interleave(&self.bufs.vel[0])?;
         let sigma = self.download(&self.bufs.sigma, "downloading density")?;
-        let r = super::reduce_fields(self.dim, &pos, &vel, &sigma, self.p.mass[0] as f64, self.p.rho0[0] as f64);
+        let phase = self.phases()?;
+        let r = super::reduce_fields(self.dim, &pos, &vel, &sigma, &phase, &self.p);
         Ok(Diagnostics {
             t: st.t,
             dt: if st.steps == 0 { st.dt_raw } else { st.dt_last },

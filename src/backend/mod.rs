@@ -90,8 +90,9 @@ pub struct FieldStats {
     pub non_finite: u64,
 }
 
-/// Reduce interleaved positions and velocities (`dim` components each) and number densities.
-pub fn reduce_fields(dim: usize, pos: &[f32], vel: &[f32], sigma: &[f32], mass: f64, rho0: f64) -> FieldStats {
+/// Reduce interleaved positions and velocities (`dim` components each) and number densities;
+/// `phase` is empty for single-phase scenes.
+pub fn reduce_fields(dim: usize, pos: &[f32], vel: &[f32], sigma: &[f32], phase: &[u32], p: &Params) -> FieldStats {
     use rayon::prelude::*;
     let n = sigma.len();
     let (ke, u2max, devmax, devsum, nonfin) = (0..n)
@@ -101,6 +102,8 @@ pub fn reduce_fields(dim: usize, pos: &[f32], vel: &[f32], sigma: &[f32], mass: 
             let v = &vel[i * dim..(i + 1) * dim];
             let x = &pos[i * dim..(i + 1) * dim];
             let s = sigma[i];
+            let ph = Params::phase_of(phase, i);
+            let (mass, rho0) = (p.mass[ph] as f64, p.rho0[ph] as f64);
             let u2: f64 = v.iter().map(|&c| (c as f64) * (c as f64)).sum();
             let dev = (mass * s as f64 / rho0 - 1.0).abs();
             let bad = !(v.iter().chain(x.iter()).all(|c| c.is_finite()) && s.is_finite());
@@ -124,17 +127,19 @@ pub struct Counters {
     pub sort: Duration,
     pub cell_ranges: Duration,
     pub density: Duration,
+    pub surface_tension: Duration,
     pub forces: Duration,
     pub reductions: Duration,
     pub total: Duration,
 }
 
 impl Counters {
-    pub fn stages(&self) -> [(&'static str, Duration); 6] {
+    pub fn stages(&self) -> [(&'static str, Duration); 7] {
         [
             ("sort (hash + sort + reorder)", self.sort),
             ("cell ranges", self.cell_ranges),
             ("density + EOS", self.density),
+            ("colour gradient + curvature", self.surface_tension),
             ("forces", self.forces),
             ("integration", self.integrate),
             ("reductions (dt)", self.reductions),
@@ -162,8 +167,10 @@ pub struct Stepping {
     pub dt_fixed: f64,
     /// Factors of the adaptive limits.
     pub limits: crate::physics::timestep::Limits,
-    /// Artificial sound speed (m/s).
+    /// Largest sound speed of any phase (m/s).
     pub c0: f64,
+    /// Surface-tension step limit (s); infinite without surface tension.
+    pub dt_surface: f64,
 }
 
 /// One solver backend: owns the particle state and advances it.

@@ -1,7 +1,9 @@
 //! Time-step limits (physics_notes (d)): acoustic CFL, viscous diffusion and body force.
 //!
-//! dt = min{ C_cfl h / (c0 + |u|max),  C_visc h^2 / nu_max,  C_force sqrt(h / |a|max) },
-//! with C_cfl = 0.25, C_visc = 0.125, C_force = 0.25 by default.
+//! dt = min{ C_cfl h / (c0 + |u|max),  C_visc h^2 / nu_max,  C_force sqrt(h / |a|max),
+//!           0.25 sqrt(rho_min h^3 / (2 pi sigma)) },
+//! with C_cfl = 0.25, C_visc = 0.125, C_force = 0.25 by default; the last (surface tension,
+//! Morris 2000 / Adami 2010) only with surface tension.
 
 /// Safety factors of the three limits.
 #[derive(Clone, Copy, Debug)]
@@ -37,8 +39,17 @@ impl Candidates {
         } else if m == self.viscous {
             "viscous"
         } else {
-            "force"
+            "force or surface-tension"
         }
+    }
+}
+
+/// Surface-tension (capillary wave) limit 0.25 sqrt(rho_min h^3 / (2 pi sigma)); infinite for sigma = 0.
+pub fn surface_tension_limit(h: f64, rho_min: f64, sigma: f64) -> f64 {
+    if sigma > 0.0 {
+        0.25 * (rho_min * h * h * h / (2.0 * std::f64::consts::PI * sigma)).sqrt()
+    } else {
+        f64::INFINITY
     }
 }
 

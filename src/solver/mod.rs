@@ -40,10 +40,12 @@ pub struct RunResult {
 
 /// Time-stepping control of a scene.
 pub fn stepping(scene: &Scene) -> Stepping {
+    let rho_min = scene.phases.iter().map(|p| p.density).fold(f64::INFINITY, f64::min);
     Stepping {
         dt_fixed: scene.time.dt,
         limits: Limits { cfl: scene.time.cfl, ..Limits::default() },
-        c0: scene.eos.sound_speed,
+        c0: scene.max_sound_speed(),
+        dt_surface: timestep::surface_tension_limit(scene.h(), rho_min, scene.surface_tension.coefficient),
     }
 }
 
@@ -52,9 +54,10 @@ fn check_fixed_dt(scene: &Scene) -> Result<()> {
     if scene.time.dt <= 0.0 {
         return Ok(());
     }
-    let umax = scene.max_wall_speed();
+    let umax = scene.velocity_scale();
     let nu = scene.phases.iter().map(|p| p.viscosity / p.density).fold(0.0, f64::max);
-    let c = timestep::candidates(&Limits::default(), scene.h(), scene.eos.sound_speed, umax, nu, 0.0);
+    let mut c = timestep::candidates(&Limits::default(), scene.h(), scene.max_sound_speed(), umax, nu, 0.0);
+    c.force = c.force.min(stepping(scene).dt_surface);
     if scene.time.dt > 2.0 * c.min() {
         bail!(
             "time.dt = {:e} s is {:.1}x the {} limit {:.3e} s: the run would blow up; lower dt or set time.dt = 0 (adaptive)",

@@ -13,7 +13,6 @@ pub fn velocity_at(p: &Params, s: &Snapshot, points: &[[f64; 3]]) -> Vec<Vec<f64
     let sup2 = (2.0 * h) * (2.0 * h);
     let norm = p.w_norm;
     let inv_h = 1.0 / p.h;
-    let mass = p.mass[0] as f64;
     points
         .iter()
         .map(|x| {
@@ -31,7 +30,7 @@ pub fn velocity_at(p: &Params, s: &Snapshot, points: &[[f64; 3]]) -> Vec<Vec<f64
             }
             near &= p.walls;
             for j in 0..s.len() {
-                let vol = mass / s.rho[j] as f64;
+                let vol = p.mass[s.phase[j] as usize] as f64 / s.rho[j] as f64;
                 let xj = &s.pos[j * d..(j + 1) * d];
                 let vj = &s.vel[j * d..(j + 1) * d];
                 let mut sub = near;

@@ -1,4 +1,5 @@
 //! Validation cases: each returns numbers (error norms against a reference), never just prints.
 
 pub mod cavity;
+pub mod droplet;
 pub mod interp;

@@ -1,0 +1,46 @@
+//! Oscillating droplet (density ratio 1000, viscosity ratio 100, CSF surface tension) at reduced
+//! resolution for CI: 40 x 40 particles (R = 7.5 dr, a third of the paper's 120 x 120),
+//! sigma = 1 N/m, 2.5 Lamb periods, on every backend present.
+//!
+//! Bound: |T_sph - T_Lamb| / T_Lamb <= 6%. Measured -4.2% on the CPU backend at this resolution
+//! (docs/validation.md); the paper's resolution is run by `sphgpu validate droplet` against the
+//! 3% target. The bound leaves ~40% headroom for float32 and thread-count differences. The test
+//! also asserts what the issue asks after the run: no gas particle inside the drop, no drop
+//! particle outside it (1.5 dr margin around the drop's equivalent ellipse), particle count and
+//! phase membership unchanged.
+
+mod common;
+
+use sphgpu::backend::BackendChoice;
+use sphgpu::solver::RunOptions;
+use sphgpu::validate::droplet;
+
+per_backend!(lamb_period_at_40x40, |opts| {
+    let r =
+        droplet::run(1.0, 40, 2.5, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }, false)
+            .unwrap();
+    eprintln!(
+        "droplet 40x40 sigma=1: T_sph {:.5} s, T_Lamb {:.5} s, error {:+.4}, crossings {}, gas in {}, drop out {}",
+        r.period_sph, r.period_lamb, r.rel_error, r.zero_crossings, r.gas_inside_drop, r.drop_particles_outside
+    );
+    assert!(r.rel_error.abs() <= 0.06, "period error {:+.4}", r.rel_error);
+    assert!(r.zero_crossings >= 4, "only {} zero crossings", r.zero_crossings);
+    assert_eq!(r.gas_inside_drop, 0);
+    assert_eq!(r.drop_particles_outside, 0);
+    assert_eq!(r.particles, 1600);
+    assert_eq!(r.drop_particles_start, r.drop_particles_end);
+    assert!(r.drop_particles_start > 150, "drop has {} particles", r.drop_particles_start);
+});
+
+/// "Model no more than a scene needs": a single-phase scene allocates no phase, colour-gradient
+/// or curvature arrays; the droplet adds exactly those (2 phase buffers + curvature + 2 gradient
+/// components = 5 words = 20 bytes per particle in 2D).
+#[test]
+fn single_phase_scenes_allocate_no_surface_tension_arrays() {
+    let opts = common::backend(BackendChoice::Cpu).unwrap();
+    let cav = sphgpu::scene::Scene::default_cavity().with_overrides(&["particles.resolution=40".into()]).unwrap();
+    let drop = droplet::scene(1.0, 40, 1.0).unwrap();
+    let a = sphgpu::solver::build(&cav, &opts).unwrap().memory_bytes();
+    let b = sphgpu::solver::build(&drop, &opts).unwrap().memory_bytes();
+    assert_eq!(b - a, 20 * 1600, "extra bytes of the droplet over the cavity at N = 1600: {}", b as i64 - a as i64);
+}
