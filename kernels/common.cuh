@@ -7,11 +7,14 @@
 
 struct Params {
     unsigned dim, n, ncell[3], ncell_total, walls, nphase;
-    float h, support, inv_cell, w_norm, gfac, eta2, p_background, gamma;
-    float box_lo[3], box_hi[3], gravity[3];
+    float h, support;
+    unsigned periodic;  // bit k: axis k is periodic
+    float w_norm, gfac, eta2, p_background, gamma;
+    float box_lo[3], box_hi[3], inv_cell[3], gravity[3];
     float wall_vel[6][3];
     float mass[MAX_PHASES], rho0[MAX_PHASES], mu[MAX_PHASES], eos_b[MAX_PHASES];
     float st_coef, st_eps;
+    float shift_a;  // particle shifting coefficient (0 = off)
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
@@ -66,7 +69,7 @@ template <int D>
 __device__ __forceinline__ void cell_coord(const Params& P, const float* x, int* c) {
 #pragma unroll
     for (int k = 0; k < D; ++k) {
-        int v = (int)floorf((x[k] - P.box_lo[k]) * P.inv_cell);
+        int v = (int)floorf((x[k] - P.box_lo[k]) * P.inv_cell[k]);
         c[k] = min(max(v, 0), (int)P.ncell[k] - 1);
     }
 }
@@ -123,39 +126,65 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
     int c[3];
     cell_coord<D>(P, xi, c);
     float s2 = P.support * P.support;
-    int xlo = max(c[0] - 1, 0);
-    int xhi = min(c[0] + 1, (int)P.ncell[0] - 1);
+    // x segments of the row: one range of up to three cells, or two across a periodic seam
+    int nx = (int)P.ncell[0];
+    int seg_lo[2], seg_hi[2];
+    float seg_shift[2];
+    int nseg = 1;
+    seg_lo[0] = max(c[0] - 1, 0);
+    seg_hi[0] = min(c[0] + 1, nx - 1);
+    seg_shift[0] = 0.0f;
+    if (P.periodic & 1u) {
+        float lx = P.box_hi[0] - P.box_lo[0];
+        if (c[0] == 0) { seg_lo[1] = nx - 1; seg_hi[1] = nx - 1; seg_shift[1] = -lx; nseg = 2; }
+        else if (c[0] == nx - 1) { seg_lo[1] = 0; seg_hi[1] = 0; seg_shift[1] = lx; nseg = 2; }
+    }
     const int nrow = (D == 2) ? 3 : 9;
     for (int o = 0; o < nrow; ++o) {
-        int nc[3] = {xlo, c[1] + (o % 3) - 1, (D == 3) ? c[2] + (o / 3) - 1 : 0};
-        if (nc[1] < 0 || nc[1] >= (int)P.ncell[1]) continue;
-        if (D == 3 && (nc[2] < 0 || nc[2] >= (int)P.ncell[2])) continue;
-        unsigned h0 = cell_hash<D>(P, nc);
-        unsigned h1 = h0 + (unsigned)(xhi - xlo);
-        unsigned jb = cell_start[h0], je = cell_start[h1 + 1];
-        for (unsigned j = jb + lane; j < je; j += tpp) {
-            float xj[D], r[D];
-            float r2 = 0.0f;
+        int nc[3] = {0, c[1] + (o % 3) - 1, (D == 3) ? c[2] + (o / 3) - 1 : 0};
+        float shift[3] = {0.0f, 0.0f, 0.0f};
+        bool inside = true;
 #pragma unroll
-            for (int k = 0; k < D; ++k) {
-                xj[k] = __ldg(&x[k][j]);
-                r[k] = xi[k] - xj[k];
-                r2 += r[k] * r[k];
+        for (int k = 1; k < D; ++k) {
+            int n = (int)P.ncell[k];
+            float l = P.box_hi[k] - P.box_lo[k];
+            if (nc[k] < 0) {
+                if (P.periodic & (1u << k)) { nc[k] += n; shift[k] = -l; } else inside = false;
+            } else if (nc[k] >= n) {
+                if (P.periodic & (1u << k)) { nc[k] -= n; shift[k] = l; } else inside = false;
             }
-            if (r2 < s2) {
-                f(j, r, r2, 0u);
-                if (near) {
-                    for (unsigned s = near; s != 0; s = (s - 1) & near) {
-                        if (!valid_mirror(s)) continue;
-                        float y[D], ri[D];
-                        mirror<D>(P, xj, s, y);
-                        float ri2 = 0.0f;
+        }
+        if (!inside) continue;
+        for (int sg = 0; sg < nseg; ++sg) {
+            nc[0] = seg_lo[sg];
+            shift[0] = seg_shift[sg];
+            unsigned h0 = cell_hash<D>(P, nc);
+            unsigned h1 = h0 + (unsigned)(seg_hi[sg] - seg_lo[sg]);
+            unsigned jb = cell_start[h0], je = cell_start[h1 + 1];
+            for (unsigned j = jb + lane; j < je; j += tpp) {
+                float xj[D], r[D];
+                float r2 = 0.0f;
 #pragma unroll
-                        for (int k = 0; k < D; ++k) {
-                            ri[k] = xi[k] - y[k];
-                            ri2 += ri[k] * ri[k];
+                for (int k = 0; k < D; ++k) {
+                    xj[k] = __ldg(&x[k][j]) + shift[k];
+                    r[k] = xi[k] - xj[k];
+                    r2 += r[k] * r[k];
+                }
+                if (r2 < s2) {
+                    f(j, r, r2, 0u);
+                    if (near) {
+                        for (unsigned s = near; s != 0; s = (s - 1) & near) {
+                            if (!valid_mirror(s)) continue;
+                            float y[D], ri[D];
+                            mirror<D>(P, xj, s, y);
+                            float ri2 = 0.0f;
+#pragma unroll
+                            for (int k = 0; k < D; ++k) {
+                                ri[k] = xi[k] - y[k];
+                                ri2 += ri[k] * ri[k];
+                            }
+                            if (ri2 < s2) f(j, ri, ri2, s);
                         }
-                        if (ri2 < s2) f(j, ri, ri2, s);
                     }
                 }
             }

@@ -5,7 +5,8 @@
 // new position as the sort key (value = index), and the first radix pass's tile histogram.
 template <int D>
 __device__ void kick_drift(const Params& P, float* const* xs, float* const* vs, const float* const* as, StepState* st,
-                           unsigned* keys, unsigned* vals, unsigned* hist, unsigned m, unsigned fuse_scan) {
+                           unsigned* keys, unsigned* vals, unsigned* hist, unsigned m, unsigned fuse_scan,
+                           const float* const* shift) {
     __shared__ unsigned warp_cnt[MAX_WARPS][RADIX];
     __shared__ unsigned tile_count[RADIX];
     __shared__ unsigned part[1024];
@@ -19,7 +20,12 @@ __device__ void kick_drift(const Params& P, float* const* xs, float* const* vs, 
         for (int k = 0; k < D; ++k) {
             float v = vs[k][i] + 0.5f * dt * as[k][i];
             float xk = xs[k][i] + dt * v;
-            if (xk < P.box_lo[k]) { xk = 2.0f * P.box_lo[k] - xk; v = -v; ++crossed; }
+            if (shift[0]) xk += shift[k][i];  // particle shifting (computed by the last forces pass)
+            if (P.periodic & (1u << k)) {
+                float l = P.box_hi[k] - P.box_lo[k];
+                if (xk < P.box_lo[k]) xk += l;
+                else if (xk >= P.box_hi[k]) xk -= l;
+            } else if (xk < P.box_lo[k]) { xk = 2.0f * P.box_lo[k] - xk; v = -v; ++crossed; }
             else if (xk > P.box_hi[k]) { xk = 2.0f * P.box_hi[k] - xk; v = -v; ++crossed; }
             xs[k][i] = xk;
             vs[k][i] = v;
@@ -40,19 +46,21 @@ __device__ void kick_drift(const Params& P, float* const* xs, float* const* vs, 
 #define KD_ARGS                                                                                                   \
     const Params P, float *x0, float *x1, float *x2, float *v0, float *v1, float *v2, const float *a0,            \
         const float *a1, const float *a2, StepState *st, unsigned *keys, unsigned *vals, unsigned *hist, unsigned m, \
-        unsigned fuse_scan
+        unsigned fuse_scan, const float *sh0, const float *sh1, const float *sh2
 
 extern "C" __global__ void kick_drift_2d(KD_ARGS) {
     float* x[3] = {x0, x1, x2};
     float* v[3] = {v0, v1, v2};
     const float* a[3] = {a0, a1, a2};
-    kick_drift<2>(P, x, v, a, st, keys, vals, hist, m, fuse_scan);
+    const float* sh[3] = {sh0, sh1, sh2};
+    kick_drift<2>(P, x, v, a, st, keys, vals, hist, m, fuse_scan, sh);
 }
 extern "C" __global__ void kick_drift_3d(KD_ARGS) {
     float* x[3] = {x0, x1, x2};
     float* v[3] = {v0, v1, v2};
     const float* a[3] = {a0, a1, a2};
-    kick_drift<3>(P, x, v, a, st, keys, vals, hist, m, fuse_scan);
+    const float* sh[3] = {sh0, sh1, sh2};
+    kick_drift<3>(P, x, v, a, st, keys, vals, hist, m, fuse_scan, sh);
 }
 
 // Set the next output time and re-clip the pending step.

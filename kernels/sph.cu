@@ -180,13 +180,17 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                        const unsigned* __restrict__ cell_start, const float2* __restrict__ pterm, float* const* acc,
                        float* const* vout, StepState* st, const StepLimits& L, const unsigned* __restrict__ phase,
                        const float* __restrict__ sigma, const float* const* gc, const float* __restrict__ kappa,
-                       unsigned tpp) {
+                       float* const* shift, unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     bool active = i < P.n;
-    float ai[D];
+    float ai[D], grad_c[D];
 #pragma unroll
-    for (int k = 0; k < D; ++k) ai[k] = 0.0f;
+    for (int k = 0; k < D; ++k) {
+        ai[k] = 0.0f;
+        grad_c[k] = 0.0f;
+    }
+    bool shifting = shift[0] != nullptr;
     float vi[D] = {};
     if (active) {
         float xi[D];
@@ -215,15 +219,41 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                 if (s) vj = twice_wall_vel(P, s, k) - vj;
                 ai[k] += pt * r[k] + visc * (vi[k] - vj);
             }
+            if (shifting) {
+                float w = f * sqrtf(tj.y);  // V_j grad W_ij, V_j = 1/sigma_j
+#pragma unroll
+                for (int k = 0; k < D; ++k) grad_c[k] += w * r[k];
+            }
         });
     }
 #pragma unroll
     for (int k = 0; k < D; ++k) ai[k] = group_sum(ai[k], tpp);
+    if (shifting) {
+#pragma unroll
+        for (int k = 0; k < D; ++k) grad_c[k] = group_sum(grad_c[k], tpp);
+    }
     float u2 = 0.0f, a2 = 0.0f;
     if (active && lane == 0) {
         unsigned pi = phase_of(phase, i);
         float inv_m = 1.0f / P.mass[pi];
         float dt = (float)st->dt;
+        if (shifting) {
+            // particle shifting (Skillen 2013): dr = -A h |v| dt grad C, capped at 0.1 h
+            float speed2 = 0.0f;
+#pragma unroll
+            for (int k = 0; k < D; ++k) speed2 += vi[k] * vi[k];
+            float scale = P.shift_a * P.h * dt * sqrtf(speed2);
+            float dr[D], m2 = 0.0f;
+#pragma unroll
+            for (int k = 0; k < D; ++k) {
+                dr[k] = -scale * grad_c[k];
+                m2 += dr[k] * dr[k];
+            }
+            float cap = 0.1f * P.h;
+            float fcap = m2 > cap * cap ? cap / sqrtf(m2) : 1.0f;
+#pragma unroll
+            for (int k = 0; k < D; ++k) shift[k][i] = dr[k] * fcap;
+        }
         float st_fac = 0.0f;
         if (kappa) st_fac = -P.st_coef * kappa[i] / (P.mass[pi] * sigma[i]);  // CSF: -sigma kappa grad c / rho
 #pragma unroll
@@ -267,7 +297,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         const unsigned *__restrict__ cell_start, const float2 *__restrict__ pterm, float *a0, float *a1, float *a2, \
         float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, const unsigned *__restrict__ phase, \
         const float *__restrict__ sigma, const float *gc0, const float *gc1, const float *gc2,                    \
-        const float *__restrict__ kappa, unsigned tpp
+        const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2, unsigned tpp
 
 extern "C" __global__ void forces_2d(FORCE_ARGS) {
     const float* x[3] = {x0, x1, x2};
@@ -275,7 +305,8 @@ extern "C" __global__ void forces_2d(FORCE_ARGS) {
     float* a[3] = {a0, a1, a2};
     float* vo[3] = {vo0, vo1, vo2};
     const float* gc[3] = {gc0, gc1, gc2};
-    forces<2>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, gc, kappa, tpp);
+    float* sh[3] = {sh0, sh1, sh2};
+    forces<2>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, gc, kappa, sh, tpp);
 }
 extern "C" __global__ void forces_3d(FORCE_ARGS) {
     const float* x[3] = {x0, x1, x2};
@@ -283,5 +314,6 @@ extern "C" __global__ void forces_3d(FORCE_ARGS) {
     float* a[3] = {a0, a1, a2};
     float* vo[3] = {vo0, vo1, vo2};
     const float* gc[3] = {gc0, gc1, gc2};
-    forces<3>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, gc, kappa, tpp);
+    float* sh[3] = {sh0, sh1, sh2};
+    forces<3>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, gc, kappa, sh, tpp);
 }

@@ -78,11 +78,17 @@ pub struct RunArgs {
 
 #[derive(Args, Debug)]
 pub struct ValidateArgs {
-    /// Case: cavity-re100, cavity-re1000, cavity-re10000, droplet.
+    /// Case: cavity-re100, cavity-re1000, cavity-re10000, droplet, taylor-green, poiseuille.
     pub case: String,
     /// Droplet: particles across the box (default 120, the paper's).
     #[arg(long)]
     pub resolution: Option<u32>,
+    /// taylor-green / poiseuille: resolution ladder, particles across (default 32,64,128 / 16,32,64).
+    #[arg(long, value_delimiter = ',')]
+    pub ladder: Vec<u32>,
+    /// taylor-green / poiseuille: backends of the ladder, comma-separated (default: the --backend one).
+    #[arg(long, value_delimiter = ',', value_enum)]
+    pub backends: Vec<BackendChoice>,
     /// Droplet: Lamb periods to run (default 3.5).
     #[arg(long)]
     pub periods: Option<f64>,
@@ -252,13 +258,129 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     Ok(())
 }
 
+/// Bounds of the analytic cases at their reference resolution (the targets):
+/// Taylor-Green decay rate within 2% at 64^2; Poiseuille steady profile within 1% at 32 across.
+pub const TG_BOUND: (u32, f64) = (64, 0.02);
+pub const POISEUILLE_BOUND: (u32, f64) = (32, 0.01);
+
+fn validate_analytic(a: &ValidateArgs) -> Result<()> {
+    use crate::output::plots;
+    use crate::validate::analytic;
+    let tg = a.case == "taylor-green";
+    let ladder = if !a.ladder.is_empty() {
+        a.ladder.clone()
+    } else if tg {
+        vec![32, 64, 128]
+    } else {
+        vec![16, 32, 64]
+    };
+    let backends = if a.backends.is_empty() { vec![a.common.backend] } else { a.backends.clone() };
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join(&a.case));
+    crate::output::prepare_dir(&out)?;
+    let mut rows = Vec::new();
+    println!("case          backend  res   N        error      wall s   steps");
+    for &b in &backends {
+        let mut c = a.common.clone();
+        c.backend = b;
+        let opts = RunOptions { out_dir: None, backend: backend_options(&c, false)?, quiet: true, verbose: false };
+        for &n in &ladder {
+            let r = if tg { analytic::taylor_green(n, &opts)? } else { analytic::poiseuille(n, &opts)? };
+            println!(
+                "{:<13} {:<8} {:<5} {:<8} {:<10.3e} {:<8.2} {}",
+                r.case, r.backend, r.resolution, r.particles, r.error, r.wall_seconds, r.steps
+            );
+            rows.push(r);
+        }
+    }
+    let (ref_res, bound) = if tg { TG_BOUND } else { POISEUILLE_BOUND };
+    let what = if tg { "relative error of the energy decay rate" } else { "L2 error of the steady profile / u_max" };
+    crate::output::write_atomic(
+        &out.join(format!("{}.json", a.case)),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    let table: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| vec![r.resolution as f64, r.particles as f64, r.error, r.wall_seconds, r.steps as f64])
+        .collect();
+    crate::output::write_atomic(
+        &out.join(format!("{}.csv", a.case)),
+        crate::output::csv::table(&["resolution", "particles", "error", "wall_s", "steps"], &table).as_bytes(),
+    )?;
+    let mut conv = Vec::new();
+    let mut pareto = Vec::new();
+    for &b in &backends {
+        let sub: Vec<_> = rows.iter().filter(|r| r.backend == format!("{b:?}").to_lowercase()).cloned().collect();
+        if sub.len() >= 2 {
+            println!("observed order ({:?}): {:.2}", b, analytic::observed_order(&sub));
+        }
+        conv.push(plots::Series {
+            label: format!("{b:?}").to_lowercase(),
+            points: sub.iter().map(|r| (r.resolution as f64, r.error)).collect(),
+            style: plots::Style::LinePoints,
+        });
+        pareto.push(plots::Series {
+            label: format!("{b:?}").to_lowercase(),
+            points: sub.iter().map(|r| (r.wall_seconds, r.error)).collect(),
+            style: plots::Style::Points,
+        });
+    }
+    let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.wall_seconds, r.error)).collect();
+    let mut front: Vec<(f64, f64)> = analytic::pareto_front(&pts).into_iter().map(|i| pts[i]).collect();
+    front.sort_by(|x, y| x.0.total_cmp(&y.0));
+    pareto.push(plots::Series { label: "Pareto front".into(), points: front, style: plots::Style::Dashed });
+    plots::line_chart(
+        &out.join(format!("{}_convergence.png", a.case)),
+        &plots::Chart {
+            title: format!("{}: {what}", a.case),
+            x_label: "particles across".into(),
+            y_label: "error".into(),
+            log_x: true,
+            log_y: true,
+            series: conv,
+            ..Default::default()
+        },
+    )?;
+    plots::line_chart(
+        &out.join(format!("{}_error_vs_time.png", a.case)),
+        &plots::Chart {
+            title: format!("{}: accuracy against speed", a.case),
+            x_label: "wall time (s)".into(),
+            y_label: "error".into(),
+            log_x: true,
+            log_y: true,
+            series: pareto,
+            ..Default::default()
+        },
+    )?;
+    if let Some(r) = rows.iter().find(|r| r.resolution == ref_res) {
+        let pass = r.error <= bound;
+        println!(
+            "{}: {what} at {ref_res} = {:.3e} (bound {bound}): {}",
+            a.case,
+            r.error,
+            if pass { "pass" } else { "FAIL" }
+        );
+        if !pass {
+            bail!("{}: {what} {:.3e} above the bound {bound} at resolution {ref_res}", a.case, r.error);
+        }
+    }
+    Ok(())
+}
+
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if a.case == "droplet" {
         return validate_droplet(&a);
     }
+    if a.case == "taylor-green" || a.case == "poiseuille" {
+        return validate_analytic(&a);
+    }
     let case = CASES.iter().find(|c| c.name == a.case).ok_or_else(|| {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
-        anyhow!("unknown validation case `{}`: choose one of {}, droplet", a.case, names.join(", "))
+        anyhow!(
+            "unknown validation case `{}`: choose one of {}, droplet, taylor-green, poiseuille",
+            a.case,
+            names.join(", ")
+        )
     })?;
     let mut scene = Scene::from_toml(case.scene, case.name)?.with_overrides(&a.sets)?;
     if scene.name.is_empty() {

@@ -32,10 +32,10 @@ pub struct Params {
     pub nphase: u32,
     /// Smoothing length h (m); the kernel support radius is 2h.
     pub h: f32,
-    /// Kernel support radius 2h (m), also the grid cell size.
+    /// Kernel support radius 2h (m), the smallest grid cell size.
     pub support: f32,
-    /// 1 / cell size (1/m).
-    pub inv_cell: f32,
+    /// Bit k set: axis k is periodic (no walls on it; positions wrap, neighbours seen across).
+    pub periodic: u32,
     /// Wendland C2 normalisation alpha_d: 7/(4 pi h^2) in 2D, 21/(16 pi h^3) in 3D.
     pub w_norm: f32,
     /// Gradient factor -5 alpha_d / h^2: grad_i W_ij = gfac (1 - q/2)^3 r_ij.
@@ -50,6 +50,9 @@ pub struct Params {
     pub box_lo: [f32; 3],
     /// Upper corner of the box (m).
     pub box_hi: [f32; 3],
+    /// 1 / cell size along each axis (1/m): 1/(2h), or ncell/L on a periodic axis so the cells
+    /// tile the period exactly.
+    pub inv_cell: [f32; 3],
     /// Body acceleration (m/s^2).
     pub gravity: [f32; 3],
     /// Velocity of each wall (m/s), indexed by wall bit number: [x_min, x_max, y_min, y_max, z_min, z_max].
@@ -67,6 +70,8 @@ pub struct Params {
     pub st_coef: f32,
     /// Colour-gradient magnitude above which a particle's interface normal is reliable (1/m).
     pub st_eps: f32,
+    /// Particle-shifting coefficient A (0 = off).
+    pub shift_a: f32,
 }
 
 impl Params {

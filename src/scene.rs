@@ -63,9 +63,11 @@ pub struct SurfaceTension {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct InitialVelocity {
-    /// "rest" (default) or "drop_mode2": the divergence-free mode-2 perturbation of an
+    /// "rest" (default); "drop_mode2": the divergence-free mode-2 perturbation of an
     /// oscillating drop (Szewc 2014 eq. 18), u = u0 (x/r0)(1 - y^2/(r0 r)) e^(-r/r0),
-    /// v = -u0 (y/r0)(1 - x^2/(r0 r)) e^(-r/r0), with x, y relative to `center`.
+    /// v = -u0 (y/r0)(1 - x^2/(r0 r)) e^(-r/r0), with x, y relative to `center`;
+    /// "taylor_green": u = -U cos(2 pi x/L) sin(2 pi y/L), v = U sin(2 pi x/L) cos(2 pi y/L)
+    /// with U = `amplitude` on a periodic box of side L.
     #[serde(default = "default_rest")]
     pub kind: String,
     /// Centre of the perturbation (m).
@@ -98,9 +100,13 @@ fn default_dim() -> u32 {
 pub struct Domain {
     /// Box side lengths (m), one per axis; the box spans [0, size[k]] on axis k.
     pub size: Vec<f64>,
-    /// Velocity of each wall (m/s); walls not listed are at rest. All six walls are no-slip.
+    /// Velocity of each wall (m/s); walls not listed are at rest. All walls are no-slip.
     #[serde(default)]
     pub wall_velocity: WallVelocity,
+    /// Periodic axes (default none): `periodic = [true, false]` makes x periodic, with no walls
+    /// on it. A periodic side must span at least three kernel supports (6h).
+    #[serde(default)]
+    pub periodic: Vec<bool>,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
@@ -142,6 +148,12 @@ pub struct Particles {
     /// Smoothing length over spacing, h/dr (default 2, the paper's; must be >= 1).
     #[serde(default = "default_h_over_dr")]
     pub h_over_dr: f64,
+    /// Particle shifting coefficient A (-), default 0 = off. With A > 0 each drift also moves a
+    /// particle by -A h |v| dt grad C (Skillen et al. 2013; C = sum_j V_j W_ij), capped at 0.1 h,
+    /// which keeps the particle distribution uniform where the flow stretches it (A = 2 typical).
+    /// Single-phase scenes only.
+    #[serde(default)]
+    pub shifting: f64,
 }
 
 fn default_h_over_dr() -> f64 {
@@ -435,6 +447,18 @@ impl Scene {
                 bail!("domain.wall_velocity.{name} is not finite: give finite velocities (m/s)");
             }
         }
+        if !self.domain.periodic.is_empty() && self.domain.periodic.len() != d {
+            bail!(
+                "domain.periodic has {} entries but dim = {d}: give one true/false per axis",
+                self.domain.periodic.len()
+            );
+        }
+        for (name, v) in self.domain.wall_velocity.ordered() {
+            let axis = (name.as_bytes()[0] - b'x') as usize;
+            if !v.is_empty() && self.is_periodic(axis) && v.iter().any(|x| *x != 0.0) {
+                bail!("domain.wall_velocity.{name} is set but axis {axis} is periodic (it has no walls): remove one of the two");
+            }
+        }
         if self.particles.resolution == 0 {
             bail!("particles.resolution = 0: give the number of particles across the box (e.g. 64)");
         }
@@ -459,6 +483,9 @@ impl Scene {
         let hr = self.particles.h_over_dr;
         if !(hr >= 1.0 && hr.is_finite()) {
             bail!("particles.h_over_dr = {hr}: must be >= 1 (the kernel needs neighbours; the paper uses 2)");
+        }
+        if !(self.particles.shifting >= 0.0 && self.particles.shifting <= 10.0) {
+            bail!("particles.shifting = {}: must lie in [0, 10] (0 = off, 2 typical)", self.particles.shifting);
         }
         if hr > 4.0 {
             bail!("particles.h_over_dr = {hr}: above 4 the neighbour count explodes; use 1.3 to 3");
@@ -532,6 +559,9 @@ impl Scene {
         if !(st >= 0.0 && st.is_finite()) {
             bail!("surface_tension.coefficient = {st}: must be >= 0 (N/m); 0 turns surface tension off");
         }
+        if self.particles.shifting > 0.0 && self.phases.len() > 1 {
+            bail!("particles.shifting with {} phases: shifting would move particles across the interface; use it in single-phase scenes", self.phases.len());
+        }
         if st > 0.0 && self.phases.len() < 2 {
             bail!("surface_tension.coefficient = {st} in a one-phase scene: surface tension acts between phases; add a second [[phase]] or set it to 0");
         }
@@ -549,7 +579,15 @@ impl Scene {
                     bail!("initial_velocity: r0 must be a positive length (m) and amplitude finite (m/s)");
                 }
             }
-            other => bail!("initial_velocity.kind = \"{other}\": use \"rest\" or \"drop_mode2\""),
+            "taylor_green" => {
+                if d != 2 || !(self.is_periodic(0) && self.is_periodic(1)) {
+                    bail!("initial_velocity.kind = \"taylor_green\" needs dim = 2 and domain.periodic = [true, true]");
+                }
+                if !iv.amplitude.is_finite() {
+                    bail!("initial_velocity.amplitude must be finite (m/s)");
+                }
+            }
+            other => bail!("initial_velocity.kind = \"{other}\": use \"rest\", \"drop_mode2\" or \"taylor_green\""),
         }
         let e = &self.eos;
         if !(e.sound_speed > 0.0 && e.sound_speed.is_finite()) {
@@ -618,6 +656,11 @@ impl Scene {
         } else {
             ((self.output.vtk_interval / self.output_interval()).round() as usize).max(1)
         }
+    }
+
+    /// Is axis k periodic?
+    pub fn is_periodic(&self, k: usize) -> bool {
+        self.domain.periodic.get(k).copied().unwrap_or(false)
     }
 
     /// Largest sound speed of any phase (m/s): sqrt(gamma B / rho0) with the shared stiffness

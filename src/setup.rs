@@ -97,6 +97,11 @@ pub fn initial_velocity(scene: &Scene, x: &[f64]) -> [f64; 3] {
             let e = (-r / r0).exp();
             [u0 * dx / r0 * (1.0 - dy * dy / (r0 * r)) * e, -u0 * dy / r0 * (1.0 - dx * dx / (r0 * r)) * e, 0.0]
         }
+        "taylor_green" => {
+            let k = 2.0 * std::f64::consts::PI / scene.domain.size[0];
+            let u = iv.amplitude;
+            [-u * (k * x[0]).cos() * (k * x[1]).sin(), u * (k * x[0]).sin() * (k * x[1]).cos(), 0.0]
+        }
         _ => [0.0; 3],
     }
 }
@@ -112,6 +117,7 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     p.dim = d as u32;
     p.n = n as u32;
     let mut ncell = [1u32; 3];
+    p.inv_cell = [1.0 / support as f32; 3];
     for k in 0..d {
         let side = scene.domain.size[k];
         if side < 2.0 * support {
@@ -120,8 +126,21 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
                 2.0 * support
             );
         }
-        ncell[k] = (side / support).ceil() as u32;
         p.box_hi[k] = side as f32;
+        if scene.is_periodic(k) {
+            // cells tile the period exactly; at least 3 so the stencil never meets itself
+            let n = (side / support).floor() as u32;
+            if n < 3 {
+                bail!(
+                    "domain.size[{k}] = {side} spans fewer than three kernel supports (2h = {support:.4}) on a periodic axis: enlarge the box or raise the resolution"
+                );
+            }
+            ncell[k] = n;
+            p.inv_cell[k] = (n as f64 / side) as f32;
+            p.periodic |= 1 << k;
+        } else {
+            ncell[k] = (side / support).ceil() as u32;
+        }
     }
     let total = ncell.iter().map(|&c| c as u64).product::<u64>();
     if total > u32::MAX as u64 / 2 {
@@ -130,12 +149,13 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     p.ncell = ncell;
     p.ncell_total = total as u32;
     for k in 0..d {
-        p.walls |= wall_bit(k, false) | wall_bit(k, true);
+        if !scene.is_periodic(k) {
+            p.walls |= wall_bit(k, false) | wall_bit(k, true);
+        }
     }
     p.nphase = scene.phases.len() as u32;
     p.h = h as f32;
     p.support = support as f32;
-    p.inv_cell = (1.0 / support) as f32;
     let a = kernel::norm(d, h);
     p.w_norm = a as f32;
     p.gfac = (-5.0 * a / (h * h)) as f32;
@@ -160,6 +180,7 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
         p.eos_b[i] = b;
     }
     p.st_coef = scene.surface_tension.coefficient as f32;
+    p.shift_a = scene.particles.shifting as f32;
     // threshold of a reliable interface normal, |grad c| > 0.01 / h (pysph's examples; notes (c))
     p.st_eps = (0.01 / h) as f32;
     Ok(*p)

@@ -57,7 +57,7 @@ fn valid_mirror(s: u32) -> bool {
 fn cell_coord<const D: usize>(p: &Params, x: &[f32; D]) -> [i32; D] {
     let mut c = [0i32; D];
     for k in 0..D {
-        let v = ((x[k] - p.box_lo[k]) * p.inv_cell).floor() as i32;
+        let v = ((x[k] - p.box_lo[k]) * p.inv_cell[k]).floor() as i32;
         c[k] = v.clamp(0, p.ncell[k] as i32 - 1);
     }
     c
@@ -134,52 +134,76 @@ impl<const D: usize> View<'_, D> {
         let c = cell_coord(p, &xi);
         let s2 = p.support * p.support;
         let nrow = 3usize.pow(D as u32 - 1);
-        let x_lo = (c[0] - 1).max(0);
-        let x_hi = (c[0] + 1).min(p.ncell[0] as i32 - 1);
+        // x segments of a row: one range of up to three cells, or two across a periodic seam
+        let nx = p.ncell[0] as i32;
+        let mut segs = [((c[0] - 1).max(0), (c[0] + 1).min(nx - 1), 0.0f32); 2];
+        let mut nseg = 1;
+        if p.periodic & 1 != 0 {
+            let lx = p.box_hi[0] - p.box_lo[0];
+            if c[0] == 0 {
+                segs[1] = (nx - 1, nx - 1, -lx);
+                nseg = 2;
+            } else if c[0] == nx - 1 {
+                segs[1] = (0, 0, lx);
+                nseg = 2;
+            }
+        }
         for o in 0..nrow {
             let mut nc = c;
+            let mut shift = [0.0f32; D];
             let mut rem = o;
             let mut inside = true;
             for k in 1..D {
                 nc[k] += (rem % 3) as i32 - 1;
                 rem /= 3;
-                if nc[k] < 0 || nc[k] >= p.ncell[k] as i32 {
-                    inside = false;
+                let n = p.ncell[k] as i32;
+                let l = p.box_hi[k] - p.box_lo[k];
+                if nc[k] < 0 || nc[k] >= n {
+                    if p.periodic & (1 << k) != 0 {
+                        shift[k] = if nc[k] < 0 { -l } else { l };
+                        nc[k] = nc[k].rem_euclid(n);
+                    } else {
+                        inside = false;
+                    }
                 }
             }
             if !inside {
                 continue;
             }
-            nc[0] = x_lo;
-            let h0 = cell_hash(p, &nc) as usize;
-            let h1 = h0 + (x_hi - x_lo) as usize;
-            for j in self.start[h0] as usize..self.start[h1 + 1] as usize {
-                let xj = self.x[j];
-                let mut r = [0.0f32; D];
-                let mut r2 = 0.0f32;
-                for k in 0..D {
-                    r[k] = xi[k] - xj[k];
-                    r2 += r[k] * r[k];
-                }
-                if r2 < s2 {
-                    f(j, r, r2, 0);
-                    if near != 0 {
-                        // iterate the non-empty subsets of the near walls
-                        let mut s = near;
-                        while s != 0 {
-                            if valid_mirror(s) {
-                                let y = mirror(p, &xj, s);
-                                let mut ri = [0.0f32; D];
-                                let mut ri2 = 0.0f32;
-                                for k in 0..D {
-                                    ri[k] = xi[k] - y[k];
-                                    ri2 += ri[k] * ri[k];
+            for &(lo, hi, sx) in &segs[..nseg] {
+                nc[0] = lo;
+                shift[0] = sx;
+                let h0 = cell_hash(p, &nc) as usize;
+                let h1 = h0 + (hi - lo) as usize;
+                for j in self.start[h0] as usize..self.start[h1 + 1] as usize {
+                    let mut xj = self.x[j];
+                    let mut r = [0.0f32; D];
+                    let mut r2 = 0.0f32;
+                    for k in 0..D {
+                        xj[k] += shift[k];
+                        r[k] = xi[k] - xj[k];
+                        r2 += r[k] * r[k];
+                    }
+                    if r2 < s2 {
+                        f(j, r, r2, 0);
+                        if near != 0 {
+                            // iterate the non-empty subsets of the near walls
+                            let mut s = near;
+                            while s != 0 {
+                                if valid_mirror(s) {
+                                    let y = mirror(p, &xj, s);
+                                    let mut ri = [0.0f32; D];
+                                    let mut ri2 = 0.0f32;
+                                    for k in 0..D {
+                                        ri[k] = xi[k] - y[k];
+                                        ri2 += ri[k] * ri[k];
+                                    }
+                                    if ri2 < s2 {
+                                        f(j, ri, ri2, s);
+                                    }
                                 }
-                                if ri2 < s2 {
-                                    f(j, ri, ri2, s);
-                                }
+                                s = (s - 1) & near;
                             }
-                            s = (s - 1) & near;
                         }
                     }
                 }
@@ -222,6 +246,8 @@ pub struct Cpu<const D: usize> {
     /// Phase of each particle; empty in single-phase scenes (nothing allocated, phase 0).
     phase: Vec<u32>,
     phase_tmp: Vec<u32>,
+    /// Shift displacement of the next drift (particle shifting only; else empty).
+    shift: Vec<[f32; D]>,
     /// Colour gradient grad c and curvature div n (surface tension only; else empty).
     gradc: Vec<[f32; D]>,
     kappa: Vec<f32>,
@@ -272,6 +298,7 @@ impl<const D: usize> Cpu<D> {
             phase_tmp: vec![0; phase.len()],
             phase,
             gradc: if st_on { vec![[0.0; D]; n] } else { Vec::new() },
+            shift: if params.shift_a > 0.0 { vec![[0.0; D]; n] } else { Vec::new() },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
             keys: vec![0; n],
             hash: vec![0; n],
@@ -389,7 +416,11 @@ impl<const D: usize> Cpu<D> {
         let (sigma, gradc, kappa) = (&self.sigma, &self.gradc, &self.kappa);
         let inv_h = 1.0 / p.h;
         let multi = !phase.is_empty();
+        let shifting = !self.shift.is_empty();
+        let shift_scale = p.shift_a * p.h * self.dt_last as f32;
+        let shift_ptr = SharedMut(self.shift.as_mut_ptr());
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
+            let mut grad_c = [0.0f32; D];
             let ti = pterm[i];
             let vi = v[i];
             let pi = Params::phase_of(phase, i);
@@ -405,7 +436,32 @@ impl<const D: usize> Cpu<D> {
                     let vjk = if s == 0 { vj[k] } else { img_vel[s as usize][k] - vj[k] };
                     acc[k] += pres_term * r[k] + visc * (vi[k] - vjk);
                 }
+                if shifting {
+                    // grad C_i = sum_j V_j grad W_ij, V_j = 1/sigma_j = sqrt(1/sigma_j^2)
+                    let w = f * tj[1].sqrt();
+                    for k in 0..D {
+                        grad_c[k] += w * r[k];
+                    }
+                }
             });
+            if shifting {
+                let speed = vi.iter().map(|c| c * c).sum::<f32>().sqrt();
+                let mut dr = [0.0f32; D];
+                let mut m2 = 0.0f32;
+                for k in 0..D {
+                    dr[k] = -shift_scale * speed * grad_c[k];
+                    m2 += dr[k] * dr[k];
+                }
+                let cap = 0.1 * p.h;
+                if m2 > cap * cap {
+                    let f = cap / m2.sqrt();
+                    for c in dr.iter_mut() {
+                        *c *= f;
+                    }
+                }
+                // SAFETY: element i is written by the task that owns a[i] only.
+                unsafe { shift_ptr.write(i, dr) };
+            }
             let inv_m = 1.0 / p.mass[pi];
             for k in 0..D {
                 ai[k] = acc[k] * inv_m + p.gravity[k];
@@ -511,16 +567,28 @@ impl<const D: usize> Cpu<D> {
         let t0 = Instant::now();
         let p = &self.p;
         let a = &self.a;
+        let shift = &self.shift;
         let crossed: u64 = (&mut self.x, &mut self.v)
             .into_par_iter()
             .zip(a.par_iter())
+            .enumerate()
             .with_min_len(4096)
-            .map(|((x, v), a)| {
+            .map(|(i, ((x, v), a))| {
                 let mut c = 0u64;
                 for k in 0..D {
                     v[k] += 0.5 * dt * a[k];
                     x[k] += dt * v[k];
-                    if x[k] < p.box_lo[k] {
+                    if !shift.is_empty() {
+                        x[k] += shift[i][k];
+                    }
+                    if p.periodic & (1 << k) != 0 {
+                        let l = p.box_hi[k] - p.box_lo[k];
+                        if x[k] < p.box_lo[k] {
+                            x[k] += l;
+                        } else if x[k] >= p.box_hi[k] {
+                            x[k] -= l;
+                        }
+                    } else if x[k] < p.box_lo[k] {
                         x[k] = 2.0 * p.box_lo[k] - x[k];
                         v[k] = -v[k];
                         c += 1;
@@ -586,11 +654,11 @@ impl<const D: usize> Cpu<D> {
         let t0 = Instant::now();
         let dtf = dt as f32;
         self.crossings += self.kick_drift(dtf);
+        self.dt_last = dt; // the shifting displacement of the next drift scales with this step
         self.evaluate();
         self.kick(dtf);
         self.t += dt;
         self.step += 1;
-        self.dt_last = dt;
         self.dt_next = self.next_dt();
         self.counters.steps += 1;
         self.counters.total += t0.elapsed();
@@ -670,7 +738,7 @@ impl<const D: usize> Backend for Cpu<D> {
         let d = D as u64;
         n * (4 * d * 5 + 4 * 4 + 4 * 3 + 8)
             + 4 * (self.phase.len() + self.phase_tmp.len() + self.kappa.len()) as u64
-            + 4 * d * self.gradc.len() as u64
+            + 4 * d * (self.gradc.len() + self.shift.len()) as u64
             + 4 * self.cell_start.len() as u64
     }
 }

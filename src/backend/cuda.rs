@@ -283,6 +283,8 @@ struct Buffers {
     /// Colour gradient and curvature (surface tension only).
     gradc: Option<[CudaSlice<f32>; 3]>,
     kappa: Option<CudaSlice<f32>>,
+    /// Particle-shifting displacement (shifting only).
+    shift: Option<[CudaSlice<f32>; 3]>,
     keys: [CudaSlice<u32>; 2],
     vals: [CudaSlice<u32>; 2],
     hist: CudaSlice<u32>,
@@ -304,6 +306,7 @@ struct Ptrs {
     phase: [u64; 2],
     gradc: [u64; 3],
     kappa: u64,
+    shift: [u64; 3],
     keys: [u64; 2],
     vals: [u64; 2],
     hist: u64,
@@ -409,6 +412,7 @@ impl Cuda {
             phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
             gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
             kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
+            shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
             keys: [au(n, "sort keys")?, au(n, "sort keys")?],
             vals: [au(n, "sort values")?, au(n, "sort values")?],
             hist: au(16 * ntile, "radix histogram")?,
@@ -432,6 +436,7 @@ impl Cuda {
             phase: bufs.phase.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
             gradc: bufs.gradc.as_ref().map_or([0; 3], p3),
             kappa: bufs.kappa.as_ref().map_or(0, |b| ptr(b, s)),
+            shift: bufs.shift.as_ref().map_or([0; 3], p3),
             keys: [ptr(&bufs.keys[0], s), ptr(&bufs.keys[1], s)],
             vals: [ptr(&bufs.vals[0], s), ptr(&bufs.vals[1], s)],
             hist: ptr(&bufs.hist, s),
@@ -581,6 +586,9 @@ impl Cuda {
             l.arg(&pr.acc[k]);
         }
         l.arg(&pr.state).arg(&pr.keys[0]).arg(&pr.vals[0]).arg(&pr.hist).arg(&m).arg(&fuse);
+        for k in 0..3 {
+            l.arg(&pr.shift[k]);
+        }
         // SAFETY: every pointer is a live allocation of at least n elements (third components
         // alias the first in 2D and are never read); the signature matches kernels/integrate.cu.
         unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "kick_drift"))?;
@@ -687,7 +695,11 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.gradc[k]);
         }
-        l.arg(&pr.kappa).arg(&tpp);
+        l.arg(&pr.kappa);
+        for k in 0..3 {
+            l.arg(&pr.shift[k]);
+        }
+        l.arg(&tpp);
         // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same; the
         // optional buffers are null exactly when the scene does not use them.
         unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "forces"))?;

@@ -1,5 +1,6 @@
 //! Validation cases: each returns numbers (error norms against a reference), never just prints.
 
+pub mod analytic;
 pub mod cavity;
 pub mod droplet;
 pub mod interp;

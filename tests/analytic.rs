@@ -1,0 +1,28 @@
+//! Cheap analytic flows on every backend present, at CI size:
+//! - Poiseuille between plates, 32 particles across: steady-profile L2 error <= 1% of u_max
+//!   (the target; measured 0.40% on the CPU backend, docs/validation.md), and the
+//!   transient at t = 0.05 s against the series solution <= 1% (measured 0.15% on the CPU).
+//! - Taylor-Green vortex, 32 x 32, Re = 100, with particle shifting: energy decay rate (fit over
+//!   t >= 0.4 s) within 5% (measured 3.9% on the CPU; 0.79% at 64 x 64, where
+//!   `sphgpu validate taylor-green` asserts the 2% target).
+
+mod common;
+
+use sphgpu::solver::RunOptions;
+use sphgpu::validate::analytic;
+
+per_backend!(poiseuille_profile, |opts| {
+    let r =
+        analytic::poiseuille(32, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }).unwrap();
+    let transient = r.details[0].1;
+    eprintln!("poiseuille 32 on {}: steady L2 {:.3e}, transient L2 {:.3e}", r.backend, r.error, transient);
+    assert!(r.error <= 0.01, "steady L2 error {:.3e}", r.error);
+    assert!(transient <= 0.01, "transient L2 error {transient:.3e}");
+});
+
+per_backend!(taylor_green_decay, |opts| {
+    let r =
+        analytic::taylor_green(32, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }).unwrap();
+    eprintln!("taylor-green 32 on {}: decay-rate error {:.3e}, details {:?}", r.backend, r.error, r.details);
+    assert!(r.error <= 0.05, "decay-rate error {:.3e}", r.error);
+});
