@@ -74,6 +74,12 @@ pub struct RunArgs {
     /// Print per-stage timers at the end.
     #[arg(short, long)]
     pub verbose: bool,
+    /// Write DIR/checkpoint.bin every SECONDS of simulated time (at output times); Ctrl-C always writes one.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    pub checkpoint_every: f64,
+    /// Continue the run whose checkpoint is in DIR (its scene, with --set/--t-end applied), writing into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -179,10 +185,21 @@ fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
 }
 
 fn run_cmd(a: RunArgs) -> Result<()> {
-    let base = match &a.scene {
-        Some(p) => Scene::load(p)?,
-        None => Scene::default_cavity(),
+    let mut resume = None;
+    let base = match (&a.scene, &a.resume) {
+        (Some(_), Some(_)) => bail!("give a scene or --resume DIR, not both: a checkpoint carries its scene"),
+        (_, Some(dir)) => {
+            let (c, meta) = crate::output::checkpoint::read(&dir.join("checkpoint.bin"))?;
+            let s = Scene::from_toml(&meta.scene_toml, &format!("scene in {}/checkpoint.bin", dir.display()))?;
+            resume = Some((c, meta));
+            s
+        }
+        (Some(p), None) => Scene::load(p)?,
+        (None, None) => Scene::default_cavity(),
     };
+    if !(a.checkpoint_every >= 0.0 && a.checkpoint_every.is_finite()) {
+        bail!("--checkpoint-every {}: give a simulated time >= 0 (s)", a.checkpoint_every);
+    }
     let mut sets = a.sets.clone();
     if let Some(t) = a.t_end {
         sets.push(format!("time.t_end={t}"));
@@ -191,12 +208,24 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         sets.push(format!("time.dt={dt}"));
     }
     let scene = base.with_overrides(&sets)?;
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let out = match (&a.resume, &a.out) {
+        (Some(dir), None) => dir.clone(),
+        (_, Some(o)) => o.clone(),
+        (None, None) => PathBuf::from("out").join(&scene.name),
+    };
+    // Ctrl-C: the run loop writes a checkpoint and stops (a second Ctrl-C is the default kill)
+    let _ = ctrlc::set_handler(|| {
+        if solver::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    });
     let opts = RunOptions {
         out_dir: Some(out),
         backend: backend_options(&a.common, a.verbose)?,
         quiet: a.quiet,
         verbose: a.verbose,
+        checkpoint_every: a.checkpoint_every,
+        resume,
     };
     solver::run(&scene, &opts)?;
     Ok(())
@@ -218,8 +247,13 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     }
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join("droplet"));
     crate::output::prepare_dir(&out)?;
-    let opts =
-        RunOptions { out_dir: None, backend: backend_options(&a.common, false)?, quiet: a.quiet, verbose: false };
+    let opts = RunOptions {
+        out_dir: None,
+        backend: backend_options(&a.common, false)?,
+        quiet: a.quiet,
+        verbose: false,
+        ..Default::default()
+    };
     let mut results = Vec::new();
     println!("sigma    N      T_sph (s)  T_Lamb (s)  error    gas in  drop out  wall s");
     for (k, &sg) in sigmas.iter().enumerate() {
@@ -282,7 +316,13 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
     for &b in &backends {
         let mut c = a.common.clone();
         c.backend = b;
-        let opts = RunOptions { out_dir: None, backend: backend_options(&c, false)?, quiet: true, verbose: false };
+        let opts = RunOptions {
+            out_dir: None,
+            backend: backend_options(&c, false)?,
+            quiet: true,
+            verbose: false,
+            ..Default::default()
+        };
         for &n in &ladder {
             let r = if tg { analytic::taylor_green(n, &opts)? } else { analytic::poiseuille(n, &opts)? };
             println!(
@@ -392,6 +432,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         backend: backend_options(&a.common, false)?,
         quiet: a.quiet,
         verbose: false,
+        ..Default::default()
     };
     let run = cavity::run_case(&scene, &opts, case.re)?;
     let (err, res) = (&run.errors, &run.result);
@@ -510,6 +551,10 @@ pub fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             let msg = format!("{e:#}").replace('\n', " ");
+            if e.downcast_ref::<solver::Interrupted>().is_some() {
+                eprintln!("sphgpu: {msg}");
+                return std::process::ExitCode::from(130);
+            }
             eprintln!("error: {msg}");
             std::process::ExitCode::from(1)
         }

@@ -12,8 +12,11 @@ use sphgpu::solver::RunOptions;
 use sphgpu::validate::analytic;
 
 per_backend!(poiseuille_profile, |opts| {
-    let r =
-        analytic::poiseuille(32, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }).unwrap();
+    let r = analytic::poiseuille(
+        32,
+        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
+    )
+    .unwrap();
     let transient = r.details[0].1;
     eprintln!("poiseuille 32 on {}: steady L2 {:.3e}, transient L2 {:.3e}", r.backend, r.error, transient);
     assert!(r.error <= 0.01, "steady L2 error {:.3e}", r.error);
@@ -21,8 +24,11 @@ per_backend!(poiseuille_profile, |opts| {
 });
 
 per_backend!(taylor_green_decay, |opts| {
-    let r =
-        analytic::taylor_green(32, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }).unwrap();
+    let r = analytic::taylor_green(
+        32,
+        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
+    )
+    .unwrap();
     eprintln!("taylor-green 32 on {}: decay-rate error {:.3e}, details {:?}", r.backend, r.error, r.details);
     assert!(r.error <= 0.05, "decay-rate error {:.3e}", r.error);
 });

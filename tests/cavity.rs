@@ -16,8 +16,12 @@ use sphgpu::validate::cavity;
 
 per_backend!(re100_matches_ghia, |opts| {
     let scene = Scene::default_cavity();
-    let run = cavity::run_case(&scene, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }, 100)
-        .unwrap();
+    let run = cavity::run_case(
+        &scene,
+        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
+        100,
+    )
+    .unwrap();
     let (e, res) = (&run.errors, &run.result);
     assert_eq!(run.average.samples, 11, "profiles averaged over t = 9.0, 9.1, ..., 10.0");
     eprintln!(

@@ -16,9 +16,14 @@ use sphgpu::solver::RunOptions;
 use sphgpu::validate::droplet;
 
 per_backend!(lamb_period_at_40x40, |opts| {
-    let r =
-        droplet::run(1.0, 40, 2.5, &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false }, false)
-            .unwrap();
+    let r = droplet::run(
+        1.0,
+        40,
+        2.5,
+        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
+        false,
+    )
+    .unwrap();
     eprintln!(
         "droplet 40x40 sigma=1: T_sph {:.5} s, T_Lamb {:.5} s, error {:+.4}, crossings {}, gas in {}, drop out {}",
         r.period_sph, r.period_lamb, r.rel_error, r.zero_crossings, r.gas_inside_drop, r.drop_particles_outside

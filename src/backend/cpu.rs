@@ -733,6 +733,37 @@ impl<const D: usize> Backend for Cpu<D> {
     fn counters(&self) -> Counters {
         self.counters
     }
+    fn checkpoint(&mut self) -> Result<super::Checkpoint> {
+        Ok(super::Checkpoint {
+            dim: D,
+            t: self.t,
+            step: self.step,
+            dt_next: self.dt_next,
+            dt_last: self.dt_last,
+            crossings: self.crossings,
+            id: self.id.clone(),
+            pos: bytemuck::cast_slice(&self.x).to_vec(),
+            vel: bytemuck::cast_slice(&self.v).to_vec(),
+            acc: bytemuck::cast_slice(&self.a).to_vec(),
+            phase: self.phase.clone(),
+            shift: bytemuck::cast_slice(&self.shift).to_vec(),
+        })
+    }
+    fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
+        c.check(self.x.len(), D, !self.phase.is_empty(), !self.shift.is_empty())?;
+        self.x.copy_from_slice(bytemuck::cast_slice(&c.pos));
+        self.v.copy_from_slice(bytemuck::cast_slice(&c.vel));
+        self.a.copy_from_slice(bytemuck::cast_slice(&c.acc));
+        self.id.copy_from_slice(&c.id);
+        self.phase.copy_from_slice(&c.phase);
+        self.shift.copy_from_slice(bytemuck::cast_slice(&c.shift));
+        self.t = c.t;
+        self.step = c.step;
+        self.dt_next = c.dt_next;
+        self.dt_last = c.dt_last;
+        self.crossings = c.crossings;
+        Ok(())
+    }
     fn memory_bytes(&self) -> u64 {
         let n = self.x.len() as u64;
         let d = D as u64;

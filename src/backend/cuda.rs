@@ -878,6 +878,62 @@ impl Backend for Cuda {
     fn counters(&self) -> Counters {
         self.counters
     }
+    fn checkpoint(&mut self) -> Result<super::Checkpoint> {
+        let st = self.read_state()?;
+        let shift = match &self.bufs.shift {
+            Some(b) => self.interleave(b)?,
+            None => Vec::new(),
+        };
+        Ok(super::Checkpoint {
+            dim: self.dim,
+            t: st.t,
+            step: st.steps,
+            dt_next: st.dt_raw,
+            dt_last: st.dt_last,
+            crossings: st.crossings as u64,
+            id: self.ids()?,
+            pos: self.interleave(&self.bufs.pos[self.parity])?,
+            vel: self.interleave(&self.bufs.vel[0])?,
+            acc: self.interleave(&self.bufs.acc)?,
+            phase: self.phases()?,
+            shift,
+        })
+    }
+    fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
+        let d = self.dim;
+        let n = self.n as usize;
+        c.check(n, d, self.bufs.phase.is_some(), self.bufs.shift.is_some())?;
+        let comp = |v: &[f32], k: usize| -> Vec<f32> { (0..n).map(|i| v[i * d + k]).collect() };
+        let par = self.parity;
+        for k in 0..d {
+            let s = &self.stream;
+            s.memcpy_htod(&comp(&c.pos, k), &mut self.bufs.pos[par][k]).map_err(|e| drv(e, "restoring positions"))?;
+            s.memcpy_htod(&comp(&c.vel, k), &mut self.bufs.vel[0][k]).map_err(|e| drv(e, "restoring velocities"))?;
+            s.memcpy_htod(&comp(&c.acc, k), &mut self.bufs.acc[k]).map_err(|e| drv(e, "restoring accelerations"))?;
+            if let Some(b) = self.bufs.shift.as_mut() {
+                s.memcpy_htod(&comp(&c.shift, k), &mut b[k]).map_err(|e| drv(e, "restoring shifts"))?;
+            }
+            s.synchronize().map_err(|e| drv(e, "restoring"))?;
+        }
+        self.stream.memcpy_htod(&c.id, &mut self.bufs.id[par]).map_err(|e| drv(e, "restoring ids"))?;
+        if let Some(b) = self.bufs.phase.as_mut() {
+            self.stream.memcpy_htod(&c.phase, &mut b[par]).map_err(|e| drv(e, "restoring phases"))?;
+        }
+        let st = StepState {
+            t: c.t,
+            t_target: c.t,
+            dt: 0.0,
+            dt_raw: c.dt_next,
+            dt_last: c.dt_last,
+            steps: c.step,
+            crossings: c.crossings as u32,
+            ..Default::default()
+        };
+        self.stream.memcpy_htod(&[st], &mut self.bufs.state).map_err(|e| drv(e, "restoring step state"))?;
+        self.stream.synchronize().map_err(|e| drv(e, "restoring"))?;
+        self.host = st;
+        Ok(())
+    }
     fn memory_bytes(&self) -> u64 {
         self.memory
     }

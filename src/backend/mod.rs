@@ -191,6 +191,50 @@ pub trait Backend {
     fn counters(&self) -> Counters;
     /// Bytes of particle and grid storage held by the backend.
     fn memory_bytes(&self) -> u64;
+    /// Everything needed to continue the run exactly: the integrator state in the current order.
+    fn checkpoint(&mut self) -> Result<Checkpoint>;
+    /// Continue from a checkpoint of a backend built for the same scene.
+    fn restore(&mut self, c: &Checkpoint) -> Result<()>;
+}
+
+/// The integrator state of a run: positions, velocities and accelerations in the backend's
+/// current (cell-sorted) order, so a resumed CPU run repeats the uninterrupted one bit for bit.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Checkpoint {
+    pub dim: usize,
+    pub t: f64,
+    pub step: u64,
+    /// The (unclipped) step the run would take next (s).
+    pub dt_next: f64,
+    pub dt_last: f64,
+    pub crossings: u64,
+    pub id: Vec<u32>,
+    pub pos: Vec<f32>,
+    pub vel: Vec<f32>,
+    pub acc: Vec<f32>,
+    /// Empty in single-phase scenes.
+    pub phase: Vec<u32>,
+    /// Particle-shifting displacement of the next drift; empty without shifting.
+    pub shift: Vec<f32>,
+}
+
+impl Checkpoint {
+    /// Check that this checkpoint fits a backend of `n` particles in `dim` dimensions.
+    pub fn check(&self, n: usize, dim: usize, multiphase: bool, shifting: bool) -> Result<()> {
+        if self.dim != dim || self.id.len() != n || self.pos.len() != n * dim || self.acc.len() != n * dim {
+            anyhow::bail!(
+                "checkpoint holds {} particles in {}D but the scene makes {n} in {dim}D: resume with the scene the checkpoint was written for",
+                self.id.len(),
+                self.dim
+            );
+        }
+        if multiphase != !self.phase.is_empty() || shifting != !self.shift.is_empty() {
+            anyhow::bail!(
+                "checkpoint and scene disagree on phases or particle shifting: resume with the original scene"
+            );
+        }
+        Ok(())
+    }
 }
 
 /// Which backend the user asked for.

@@ -38,3 +38,28 @@ pub fn table(header: &[&str], rows: &[Vec<f64>]) -> String {
     }
     s
 }
+
+/// Parse a diagnostics table written by [`diagnostics_table`] (rows that do not parse are skipped).
+pub fn parse_diagnostics(text: &str) -> Vec<Diagnostics> {
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            if f.len() != 9 {
+                return None;
+            }
+            Some(Diagnostics {
+                t: f[0].parse().ok()?,
+                dt: f[1].parse().ok()?,
+                step: f[2].parse().ok()?,
+                kinetic_energy: f[3].parse().ok()?,
+                max_speed: f[4].parse().ok()?,
+                max_density_dev: f[5].parse().ok()?,
+                mean_density_dev: f[6].parse().ok()?,
+                particles: f[7].parse().ok()?,
+                wall_crossings: f[8].parse().ok()?,
+                non_finite: 0,
+            })
+        })
+        .collect()
+}

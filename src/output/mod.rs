@@ -2,6 +2,7 @@
 //! Every file is written to a temporary name and renamed into place, so a killed run never
 //! leaves a truncated file that looks valid.
 
+pub mod checkpoint;
 pub mod csv;
 pub mod plots;
 pub mod report;

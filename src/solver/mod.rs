@@ -29,7 +29,30 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Print per-stage timers at the end.
     pub verbose: bool,
+    /// Write `checkpoint.bin` every this many simulated seconds (at output times); 0 = only on
+    /// Ctrl-C.
+    pub checkpoint_every: f64,
+    /// Continue from this checkpoint instead of the scene's initial state.
+    pub resume: Option<(crate::backend::Checkpoint, crate::output::checkpoint::RunMeta)>,
 }
+
+/// Set by the Ctrl-C handler (`cli`); the run loop checks it every [`CHECK_STEPS`] steps.
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Steps between checks of [`INTERRUPTED`].
+pub const CHECK_STEPS: u64 = 200;
+
+/// The error a Ctrl-C'd run returns (after writing its checkpoint); `main` exits with 130.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
 
 /// What a run produced.
 pub struct RunResult {
@@ -124,10 +147,40 @@ pub fn run_observed(
             info.device
         );
     }
-    let mut history = vec![be.diagnostics()?];
-    observe(&history[0], be.as_mut())?;
+    let scene_toml = toml::to_string(scene)?;
+    let (k0, mut frames, mut history) = match &opts.resume {
+        Some((c, meta)) => {
+            be.restore(c)?;
+            // keep the diagnostics rows written up to the checkpoint
+            let old = opts
+                .out_dir
+                .as_ref()
+                .and_then(|d| std::fs::read_to_string(d.join("diagnostics.csv")).ok())
+                .map(|t| csv::parse_diagnostics(&t))
+                .unwrap_or_default();
+            let mut h: Vec<Diagnostics> = old.into_iter().filter(|d| d.t <= c.t + 1e-12).collect();
+            if h.last().is_none_or(|d| d.step != c.step) {
+                h.push(be.diagnostics()?);
+            }
+            (meta.output_index, meta.frames.clone(), h)
+        }
+        None => (0, Vec::new(), vec![be.diagnostics()?]),
+    };
+    observe(history.last().unwrap(), be.as_mut())?;
     let vtk_every = scene.vtk_every();
-    let mut frames: Vec<(f64, String)> = Vec::new();
+    let save_checkpoint = |be: &mut Box<dyn Backend>, k: usize, frames: &[(f64, String)]| -> Result<Option<PathBuf>> {
+        let Some(dir) = &opts.out_dir else { return Ok(None) };
+        let meta =
+            output::checkpoint::RunMeta { scene_toml: scene_toml.clone(), output_index: k, frames: frames.to_vec() };
+        let path = dir.join("checkpoint.bin");
+        output::checkpoint::write(&path, &be.checkpoint()?, &meta)?;
+        Ok(Some(path))
+    };
+    let ck_every = if opts.checkpoint_every > 0.0 {
+        ((opts.checkpoint_every / interval).round() as usize).max(1)
+    } else {
+        usize::MAX
+    };
     let write_frame = |be: &mut Box<dyn Backend>, frames: &mut Vec<(f64, String)>, k: usize| -> Result<()> {
         if let Some(dir) = &opts.out_dir {
             if scene.output.vtk {
@@ -140,13 +193,41 @@ pub fn run_observed(
         }
         Ok(())
     };
-    write_frame(&mut be, &mut frames, 0)?;
+    if opts.resume.is_none() {
+        write_frame(&mut be, &mut frames, 0)?;
+    }
     let wall0 = Instant::now();
+    let steps0 = be.steps();
     let mut steady = false;
     let mut stop_reason = "t_end reached".to_string();
-    for k in 1..=n_out {
+    for k in k0 + 1..=n_out {
         let t_target = (k as f64 * interval).min(t_end);
-        be.advance(t_target, u64::MAX)?;
+        // advance in chunks so Ctrl-C is noticed within CHECK_STEPS steps
+        while be.advance(t_target, CHECK_STEPS)? == CHECK_STEPS {
+            if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+                break;
+            }
+        }
+        if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
+            // the state between outputs is a valid restart point: resume redoes output k
+            let at = be.time();
+            let msg = match save_checkpoint(&mut be, k - 1, &frames)? {
+                Some(p) => format!(
+                    "interrupted at t = {at:.6} s (step {}): checkpoint written to {}; continue with `sphgpu run --resume {}`",
+                    be.steps(),
+                    p.display(),
+                    p.parent().map_or(String::new(), |d| d.display().to_string())
+                ),
+                None => format!("interrupted at t = {at:.6} s (no output folder, so no checkpoint)"),
+            };
+            if let Some(dir) = &opts.out_dir {
+                output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
+            }
+            return Err(Interrupted(msg).into());
+        }
         let d = be.diagnostics()?;
         if d.non_finite > 0 {
             if let Some(dir) = &opts.out_dir {
@@ -169,6 +250,9 @@ pub fn run_observed(
         }
         if let Some(dir) = &opts.out_dir {
             output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
+        }
+        if (k - k0) % ck_every == 0 || (k == n_out && ck_every != usize::MAX) {
+            save_checkpoint(&mut be, k, &frames)?;
         }
         if let Some(b) = &bar {
             let sps = d.step as f64 / wall0.elapsed().as_secs_f64().max(1e-9);
@@ -193,7 +277,7 @@ pub fn run_observed(
     let wall = wall0.elapsed().as_secs_f64();
     let last_d = *history.last().unwrap();
     let counters = be.counters();
-    let steps = be.steps();
+    let steps = be.steps() - steps0;
     let summary = RunSummary {
         sphgpu_version: env!("CARGO_PKG_VERSION").into(),
         scene: scene.name.clone(),

@@ -1,0 +1,121 @@
+//! Checkpoint files: `checkpoint.bin` in the output folder, written atomically.
+//!
+//! Layout (little-endian): the 8 bytes `SPHGPUCK`, a u32 format version, a u64 header length,
+//! the JSON header (scene text, scalars, array lengths, written frames), then the raw arrays
+//! id (u32), pos, vel, acc (f32), phase (u32), shift (f32).
+
+use super::write_atomic;
+use crate::backend::Checkpoint;
+use anyhow::{anyhow, bail, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+const MAGIC: &[u8; 8] = b"SPHGPUCK";
+const VERSION: u32 = 1;
+
+/// What a resumed run needs besides the particle state.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct RunMeta {
+    /// The scene as it ran (TOML), overrides applied.
+    pub scene_toml: String,
+    /// Index of the last output written.
+    pub output_index: usize,
+    /// VTU frames written so far (time, file name), for the .pvd.
+    pub frames: Vec<(f64, String)>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header {
+    meta: RunMeta,
+    dim: usize,
+    t: f64,
+    step: u64,
+    dt_next: f64,
+    dt_last: f64,
+    crossings: u64,
+    n: usize,
+    nphase: usize,
+    nshift: usize,
+}
+
+fn push_u32(out: &mut Vec<u8>, v: &[u32]) {
+    out.extend_from_slice(bytemuck::cast_slice(v));
+}
+fn push_f32(out: &mut Vec<u8>, v: &[f32]) {
+    out.extend_from_slice(bytemuck::cast_slice(v));
+}
+
+pub fn write(path: &Path, c: &Checkpoint, meta: &RunMeta) -> Result<()> {
+    let h = Header {
+        meta: meta.clone(),
+        dim: c.dim,
+        t: c.t,
+        step: c.step,
+        dt_next: c.dt_next,
+        dt_last: c.dt_last,
+        crossings: c.crossings,
+        n: c.id.len(),
+        nphase: c.phase.len(),
+        nshift: c.shift.len(),
+    };
+    let json = serde_json::to_vec(&h)?;
+    let mut out = Vec::with_capacity(json.len() + 4 * (c.id.len() * (2 + 3 * c.dim)));
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    push_u32(&mut out, &c.id);
+    push_f32(&mut out, &c.pos);
+    push_f32(&mut out, &c.vel);
+    push_f32(&mut out, &c.acc);
+    push_u32(&mut out, &c.phase);
+    push_f32(&mut out, &c.shift);
+    write_atomic(path, &out)
+}
+
+pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
+    let bytes = std::fs::read(path).map_err(|e| anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
+    let bad = |what: &str| anyhow!("{} is not a valid sphgpu checkpoint ({what})", path.display());
+    if bytes.len() < 20 || &bytes[..8] != MAGIC {
+        return Err(bad("wrong magic bytes"));
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+    if version != VERSION {
+        bail!("{}: checkpoint format {version}, this build reads {VERSION}", path.display());
+    }
+    let hl = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
+    let h: Header = serde_json::from_slice(bytes.get(20..20 + hl).ok_or_else(|| bad("truncated header"))?)
+        .map_err(|_| bad("unreadable header"))?;
+    let mut off = 20 + hl;
+    let mut take = |count: usize| -> Result<&[u8]> {
+        let s = bytes.get(off..off + 4 * count).ok_or_else(|| bad("truncated arrays"))?;
+        off += 4 * count;
+        Ok(s)
+    };
+    let u32s =
+        |b: &[u8]| -> Vec<u32> { b.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect() };
+    let f32s =
+        |b: &[u8]| -> Vec<f32> { b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect() };
+    let nd = h.n * h.dim;
+    let id = u32s(take(h.n)?);
+    let pos = f32s(take(nd)?);
+    let vel = f32s(take(nd)?);
+    let acc = f32s(take(nd)?);
+    let phase = u32s(take(h.nphase)?);
+    let shift = f32s(take(h.nshift)?);
+    let c = Checkpoint {
+        dim: h.dim,
+        t: h.t,
+        step: h.step,
+        dt_next: h.dt_next,
+        dt_last: h.dt_last,
+        crossings: h.crossings,
+        id,
+        pos,
+        vel,
+        acc,
+        phase,
+        shift,
+    };
+    Ok((c, h.meta))
+}

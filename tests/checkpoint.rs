@@ -1,0 +1,103 @@
+//! Checkpoint/restart: a resumed CPU run is bit-identical to an uninterrupted one; the CLI
+//! resumes a run folder; Ctrl-C writes a checkpoint and exits with 130.
+
+mod common;
+
+use sphgpu::backend::BackendChoice;
+use sphgpu::scene::Scene;
+use sphgpu::solver::{self, RunOptions};
+use std::path::PathBuf;
+use std::process::Command;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sphgpu-ck-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn scene(t_end: f64, extra: &[&str]) -> Scene {
+    let mut sets: Vec<String> =
+        vec!["particles.resolution=24".into(), format!("time.t_end={t_end}"), "output.vtk=false".into()];
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    Scene::default_cavity().with_overrides(&sets).unwrap()
+}
+
+fn resumed_equals_uninterrupted(choice: BackendChoice, extra: &[&str], exact: bool) {
+    let Some(b) = common::backend(choice) else { return };
+    let opts = |dir: Option<PathBuf>| RunOptions { out_dir: dir, backend: b, quiet: true, ..Default::default() };
+    let full = solver::run(&scene(0.4, extra), &opts(None)).unwrap().last.by_id();
+    let dir = tmp(&format!("{choice:?}-{}", extra.len()));
+    let first = RunOptions { checkpoint_every: 0.2, ..opts(Some(dir.clone())) };
+    solver::run(&scene(0.2, extra), &first).unwrap();
+    let ck = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    assert!((ck.0.t - 0.2).abs() < 1e-12 && ck.1.output_index == 2, "checkpoint at t = {}", ck.0.t);
+    let sc =
+        Scene::from_toml(&ck.1.scene_toml, "checkpoint").unwrap().with_overrides(&["time.t_end=0.4".into()]).unwrap();
+    let second = RunOptions { resume: Some(ck), ..opts(Some(dir.clone())) };
+    let res = solver::run(&sc, &second).unwrap();
+    let part = res.last.by_id();
+    assert_eq!(part.step, full.step, "steps");
+    assert_eq!(part.time, full.time);
+    if exact {
+        assert!(part.pos == full.pos && part.vel == full.vel && part.rho == full.rho, "resumed run differs");
+    } else {
+        let d: f32 = part.vel.iter().zip(&full.vel).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(d < 1e-5, "resumed GPU run: max velocity difference {d}");
+    }
+    // the diagnostics table continues across the restart: one row per output time
+    let csv = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 5, "{csv}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn resumed_cpu_run_is_bit_identical() {
+    resumed_equals_uninterrupted(BackendChoice::Cpu, &[], true);
+}
+
+#[test]
+fn resumed_cpu_run_with_shifting_is_bit_identical() {
+    resumed_equals_uninterrupted(BackendChoice::Cpu, &["particles.shifting=2"], true);
+}
+
+#[test]
+fn resumed_gpu_run_matches_within_float_tolerance() {
+    resumed_equals_uninterrupted(BackendChoice::Cuda, &[], false);
+}
+
+#[test]
+fn cli_resume_and_ctrl_c() {
+    let exe = env!("CARGO_BIN_EXE_sphgpu");
+    let dir = tmp("cli");
+    let d = dir.to_str().unwrap();
+    let common = ["--backend", "cpu", "-q", "--set", "particles.resolution=24", "--set", "output.vtk=false"];
+    let st = Command::new(exe)
+        .args(["run", "--t-end", "0.2", "--checkpoint-every", "0.1", "--out", d])
+        .args(common)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let st = Command::new(exe).args(["run", "--resume", d, "--t-end", "0.3"]).args(common).status().unwrap();
+    assert!(st.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!((summary["t_end"].as_f64().unwrap() - 0.3).abs() < 1e-9, "{summary}");
+    // Ctrl-C: a long run, interrupted, leaves a checkpoint and exits with 130
+    let dir2 = tmp("sigint");
+    let child = Command::new(exe)
+        .args(["run", "--t-end", "100", "--out", dir2.to_str().unwrap()])
+        .args(common)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "stderr: {err}");
+    assert!(err.contains("checkpoint written to"), "stderr: {err}");
+    let (c, _) = sphgpu::output::checkpoint::read(&dir2.join("checkpoint.bin")).unwrap();
+    assert!(c.t > 0.0 && c.step > 0);
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_dir_all(dir2);
+}
