@@ -228,7 +228,8 @@ impl Checkpoint {
                 self.dim
             );
         }
-        if multiphase != !self.phase.is_empty() || shifting != !self.shift.is_empty() {
+        let (has_phase, has_shift) = (!self.phase.is_empty(), !self.shift.is_empty());
+        if multiphase != has_phase || shifting != has_shift {
             anyhow::bail!(
                 "checkpoint and scene disagree on phases or particle shifting: resume with the original scene"
             );
