@@ -351,7 +351,7 @@ fn choose_steps(be: &mut dyn Backend) -> Result<u64> {
 }
 
 fn run_point(p: &Point, cfg: &BenchConfig) -> Result<BenchRow> {
-    let opts = BackendOptions { choice: p.backend, block_size: p.block, profile: false };
+    let opts = BackendOptions { choice: p.backend, block_size: p.block, profile: false, threads_per_particle: None };
     let mut be = solver::build(&p.scene, &opts)?;
     let info = be.info();
     let n = be.diagnostics()?.particles;

@@ -21,6 +21,8 @@ pub enum Command {
     Run(RunArgs),
     /// Run a validation case and compare it with its reference; exits non-zero above the bound.
     Validate(ValidateArgs),
+    /// Stability map of the cavity: dt / limit x c / U x Re x resolution, each run classified.
+    Stability(StabilityArgs),
     /// Print the backends available on this machine.
     Info(CommonArgs),
     /// Time steps of the 2D cavity over particle counts and CUDA block sizes (the paper's performance
@@ -158,6 +160,65 @@ pub struct BenchArgs {
     pub quiet: bool,
 }
 
+#[derive(Args, Debug)]
+pub struct StabilityArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Time steps as multiples of the stability limit min(0.25 h/(c+U), 0.125 h^2/nu).
+    #[arg(long, value_delimiter = ',', default_value = "0.5,1,1.5,2,4,8")]
+    pub dt_factors: Vec<f64>,
+    /// Sound speeds as multiples of the lid speed.
+    #[arg(long, value_delimiter = ',', default_value = "5,10,20,40")]
+    pub c_over_u: Vec<f64>,
+    /// Reynolds numbers.
+    #[arg(long, value_delimiter = ',', default_value = "100,1000,10000")]
+    pub re: Vec<f64>,
+    /// Particles across the cavity.
+    #[arg(long, value_delimiter = ',', default_value = "24,40")]
+    pub resolutions: Vec<u32>,
+    /// Simulated time of each run (s = L/U).
+    #[arg(long, default_value_t = 2.0)]
+    pub t_end: f64,
+    /// Particle-shifting coefficient of every run (the remedy under test; 0 = off).
+    #[arg(long, default_value_t = 0.0)]
+    pub shifting: f64,
+    /// Output folder (default: out/stability).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn stability_cmd(a: StabilityArgs) -> Result<()> {
+    for (name, v) in [("--dt-factors", &a.dt_factors), ("--c-over-u", &a.c_over_u), ("--re", &a.re)] {
+        if v.is_empty() || v.iter().any(|x| !(*x > 0.0 && x.is_finite())) {
+            bail!("{name}: give positive numbers, comma-separated");
+        }
+    }
+    if a.resolutions.iter().any(|&r| r < 8) {
+        bail!("--resolutions: at least 8 particles across");
+    }
+    if !(a.t_end > 0.0) {
+        bail!("--t-end {}: must be positive (s)", a.t_end);
+    }
+    let cfg = crate::stability::StabilityConfig {
+        dt_factors: a.dt_factors.clone(),
+        c_over_u: a.c_over_u.clone(),
+        reynolds: a.re.clone(),
+        resolutions: a.resolutions.clone(),
+        t_end: a.t_end,
+        shifting: a.shifting,
+        backend: backend_options(&a.common, false)?,
+    };
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("stability"));
+    crate::output::prepare_dir(&out)?;
+    let rows = crate::stability::run(&cfg, a.quiet)?;
+    crate::stability::write_outputs(&out, &cfg, &rows)?;
+    let stable = rows.iter().filter(|r| r.outcome == "stable").count();
+    println!("{stable} of {} runs stable; output in {}", rows.len(), out.display());
+    Ok(())
+}
+
 /// A validation case: its scene, Reynolds number and RMS bound (lid-speed units).
 pub struct Case {
     pub name: &'static str,
@@ -181,7 +242,7 @@ fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
         // ignore the error when the global pool already exists (library use)
         let _ = rayon::ThreadPoolBuilder::new().num_threads(t).build_global();
     }
-    Ok(BackendOptions { choice: c.backend, block_size: c.block_size, profile })
+    Ok(BackendOptions { choice: c.backend, block_size: c.block_size, profile, threads_per_particle: None })
 }
 
 fn run_cmd(a: RunArgs) -> Result<()> {
@@ -540,6 +601,7 @@ where
     match cli.cmd {
         Command::Run(a) => run_cmd(a),
         Command::Validate(a) => validate_cmd(a),
+        Command::Stability(a) => stability_cmd(a),
         Command::Info(c) => info_cmd(c),
         Command::Bench(a) => bench_cmd(a),
     }

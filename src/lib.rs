@@ -22,6 +22,7 @@ pub mod physics;
 pub mod scene;
 pub mod setup;
 pub mod solver;
+pub mod stability;
 pub mod validate;
 
 pub use backend::{Backend, BackendChoice, BackendOptions};

@@ -260,6 +260,10 @@ pub struct Time {
     /// below this (1/s), checked at output times; 0 (default) = run to t_end.
     #[serde(default)]
     pub steady_tol: f64,
+    /// Accept a fixed `dt` above twice the stability limit (default false: such a dt is
+    /// rejected before the run). For stability studies only.
+    #[serde(default)]
+    pub unchecked_dt: bool,
 }
 
 fn default_cfl() -> f64 {

@@ -681,11 +681,16 @@ impl<const D: usize> Backend for Cpu<D> {
         while taken < max_steps && t_target - self.t > 1e-9 * self.dt_next {
             let mut dt = self.dt_next;
             if !(dt > 0.0 && dt.is_finite()) {
-                bail!(
-                    "the adaptive time step became {dt:e} at t = {:.6} s (step {}): the flow has blown up",
-                    self.t,
-                    self.step
-                );
+                return Err(crate::solver::watchdog::RunFailure {
+                    mode: crate::solver::watchdog::Mode::NonFinite,
+                    step: self.step,
+                    t: self.t,
+                    message: format!(
+                        "the adaptive time step became {dt:e} at t = {:.6} s (step {}): the flow has blown up",
+                        self.t, self.step
+                    ),
+                }
+                .into());
             }
             if self.t + dt > t_target {
                 dt = t_target - self.t;

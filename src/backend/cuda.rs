@@ -376,12 +376,18 @@ fn alloc<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
     })
 }
 
-pub fn create(params: &Params, set: &ParticleSet, st: Stepping, block: u32, profile: bool) -> Result<Box<dyn Backend>> {
-    Ok(Box::new(Cuda::new(params, set, st, block, profile)?))
+pub fn create(
+    params: &Params,
+    set: &ParticleSet,
+    st: Stepping,
+    opts: &super::BackendOptions,
+) -> Result<Box<dyn Backend>> {
+    Ok(Box::new(Cuda::new(params, set, st, opts)?))
 }
 
 impl Cuda {
-    pub fn new(params: &Params, set: &ParticleSet, st: Stepping, block: u32, profile: bool) -> Result<Cuda> {
+    pub fn new(params: &Params, set: &ParticleSet, st: Stepping, opts: &super::BackendOptions) -> Result<Cuda> {
+        let (block, profile) = (opts.block_size, opts.profile);
         let ctx = open_context()?;
         // a created stream: the legacy default stream cannot be captured into a graph
         let stream = ctx.new_stream().map_err(|e| drv(e, "creating a stream"))?;
@@ -456,7 +462,9 @@ impl Cuda {
         };
         let bits = 32 - (params.ncell_total.max(2) - 1).leading_zeros();
         let sms = ctx.attribute(CUdevice_attribute::CU_DEVICE_ATTRIBUTE_MULTIPROCESSOR_COUNT).unwrap_or(100) as usize;
-        let tpp = match std::env::var("SPHGPU_TPP").ok().and_then(|s| s.parse::<u32>().ok()) {
+        let requested =
+            opts.threads_per_particle.or_else(|| std::env::var("SPHGPU_TPP").ok().and_then(|s| s.parse::<u32>().ok()));
+        let tpp = match requested {
             Some(t) if t.is_power_of_two() && t <= 32 => t,
             _ => threads_per_particle(n, sms),
         }
@@ -820,12 +828,16 @@ impl Backend for Cuda {
                 break;
             }
             if !(st.dt_raw > 0.0 && st.dt_raw.is_finite()) {
-                bail!(
-                    "the adaptive time step became {:e} at t = {:.6} s (step {}): the flow has blown up",
-                    st.dt_raw,
-                    st.t,
-                    st.steps
-                );
+                return Err(crate::solver::watchdog::RunFailure {
+                    mode: crate::solver::watchdog::Mode::NonFinite,
+                    step: st.steps,
+                    t: st.t,
+                    message: format!(
+                        "the adaptive time step became {:e} at t = {:.6} s (step {}): the flow has blown up",
+                        st.dt_raw, st.t, st.steps
+                    ),
+                }
+                .into());
             }
             let est = ((t_target - st.t) / st.dt_raw).ceil().max(1.0);
             let est = if est.is_finite() { est as u64 } else { u64::MAX };

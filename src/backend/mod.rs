@@ -256,11 +256,14 @@ pub struct BackendOptions {
     pub block_size: u32,
     /// Time every stage of every step (CUDA: events between stages, no graphs; slower).
     pub profile: bool,
+    /// CUDA threads per particle in the neighbour loops (power of two <= 32); None = automatic
+    /// (or the SPHGPU_TPP environment variable).
+    pub threads_per_particle: Option<u32>,
 }
 
 impl Default for BackendOptions {
     fn default() -> Self {
-        BackendOptions { choice: BackendChoice::Auto, block_size: 256, profile: false }
+        BackendOptions { choice: BackendChoice::Auto, block_size: 256, profile: false, threads_per_particle: None }
     }
 }
 
@@ -273,10 +276,10 @@ pub fn create(
 ) -> Result<Box<dyn Backend>> {
     match opts.choice {
         BackendChoice::Cpu => cpu::create(params, set, stepping),
-        BackendChoice::Cuda => cuda::create(params, set, stepping, opts.block_size, opts.profile),
+        BackendChoice::Cuda => cuda::create(params, set, stepping, opts),
         BackendChoice::Auto => {
             if cuda::device_available() {
-                cuda::create(params, set, stepping, opts.block_size, opts.profile)
+                cuda::create(params, set, stepping, opts)
             } else {
                 cpu::create(params, set, stepping)
             }

@@ -9,6 +9,8 @@
 //! 6. kick:           v += dt/2 a
 //! 7. reductions:     max |v|, max |a| -> next adaptive dt
 
+pub mod watchdog;
+
 use crate::backend::{self, Backend, BackendOptions, Diagnostics, Snapshot, Stepping};
 use crate::output::{self, csv, report::RunSummary, vtk};
 use crate::physics::timestep::{self, Limits};
@@ -74,7 +76,7 @@ pub fn stepping(scene: &Scene) -> Stepping {
 
 /// Reject a fixed time step above the stability limits before running.
 fn check_fixed_dt(scene: &Scene) -> Result<()> {
-    if scene.time.dt <= 0.0 {
+    if scene.time.dt <= 0.0 || scene.time.unchecked_dt {
         return Ok(());
     }
     let umax = scene.velocity_scale();
@@ -168,6 +170,7 @@ pub fn run_observed(
     };
     observe(history.last().unwrap(), be.as_mut())?;
     let vtk_every = scene.vtk_every();
+    let speed_scale = scene.velocity_scale();
     let save_checkpoint = |be: &mut Box<dyn Backend>, k: usize, frames: &[(f64, String)]| -> Result<Option<PathBuf>> {
         let Some(dir) = &opts.out_dir else { return Ok(None) };
         let meta =
@@ -202,9 +205,43 @@ pub fn run_observed(
     let mut stop_reason = "t_end reached".to_string();
     for k in k0 + 1..=n_out {
         let t_target = (k as f64 * interval).min(t_end);
-        // advance in chunks so Ctrl-C is noticed within CHECK_STEPS steps
-        while be.advance(t_target, CHECK_STEPS)? == CHECK_STEPS {
+        // advance in chunks so Ctrl-C and failures are noticed within CHECK_STEPS steps
+        let mut last_check = *history.last().unwrap();
+        loop {
+            let taken = be.advance(t_target, CHECK_STEPS)?;
             if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+                break;
+            }
+            let d = be.diagnostics()?;
+            if let Some((mode, what)) = watchdog::check(&d, &last_check, speed_scale) {
+                let snap = be.snapshot()?;
+                let (id, pos) = watchdog::worst_particle(&snap, mode);
+                let mut kept = history.clone();
+                kept.push(d);
+                let mut saved = String::new();
+                if let Some(dir) = &opts.out_dir {
+                    output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&kept).as_bytes())?;
+                    // the failing state, for inspection; not part of the .pvd series
+                    vtk::write_vtu(&dir.join("failed_state.vtu"), &snap)?;
+                    saved = format!("; failing state in {}", dir.join("failed_state.vtu").display());
+                }
+                let last_good = history.last().map_or(0.0, |h| h.t);
+                return Err(watchdog::RunFailure {
+                    mode,
+                    step: d.step,
+                    t: d.t,
+                    message: format!(
+                        "run failed at step {} (t = {:.6} s): {} ({what}); worst particle id {id} at {pos:?}; last good output t = {last_good:.6} s{saved}. \
+                         Lower time.dt or time.cfl, raise eos.sound_speed, or try particles.shifting",
+                        d.step,
+                        d.t,
+                        mode.name()
+                    ),
+                }
+                .into());
+            }
+            last_check = d;
+            if taken < CHECK_STEPS {
                 break;
             }
         }
@@ -229,19 +266,6 @@ pub fn run_observed(
             return Err(Interrupted(msg).into());
         }
         let d = be.diagnostics()?;
-        if d.non_finite > 0 {
-            if let Some(dir) = &opts.out_dir {
-                std::fs::write(dir.join("diagnostics.csv"), csv::diagnostics_table(&history))?;
-            }
-            bail!(
-                "run diverged: {} particles have non-finite position or velocity at t = {:.6} s (step {}); \
-                 the last good state is the frame at t = {:.6} s. Lower time.dt or time.cfl, or raise eos.sound_speed",
-                d.non_finite,
-                d.t,
-                d.step,
-                history.last().map_or(0.0, |h| h.t)
-            );
-        }
         let prev = *history.last().unwrap();
         history.push(d);
         observe(&d, be.as_mut())?;

@@ -1,0 +1,52 @@
+//! The watchdog stops a failing run with a diagnosis instead of writing garbage: the cavity at
+//! 24 x 24 with a fixed dt of 8x the stability limit fails (density deviation, measured at step
+//! ~30-100 on the CPU), while 0.5x runs to the end; the failure names the mode, the step, the
+//! worst particle, and writes the failing state and the diagnostics so far.
+
+mod common;
+
+use sphgpu::backend::BackendChoice;
+use sphgpu::solver::{self, watchdog::RunFailure, RunOptions};
+use sphgpu::stability::{point, StabilityConfig};
+
+#[test]
+fn too_large_a_step_fails_with_a_named_mode_and_a_small_one_does_not() {
+    let b = common::backend(BackendChoice::Cpu).unwrap();
+    let cfg = StabilityConfig {
+        dt_factors: vec![],
+        c_over_u: vec![],
+        reynolds: vec![],
+        resolutions: vec![],
+        t_end: 1.0,
+        shifting: 0.0,
+        backend: b,
+    };
+    let bad = point(&cfg, 100.0, 24, 10.0, 8.0).unwrap();
+    assert_ne!(bad.outcome, "stable");
+    assert!(bad.failed_step.is_some_and(|s| s > 0 && s < 1000), "{bad:?}");
+    let good = point(&cfg, 100.0, 24, 10.0, 0.5).unwrap();
+    assert_eq!(good.outcome, "stable", "{good:?}");
+    assert!(good.max_density_dev < 0.05, "{good:?}");
+}
+
+#[test]
+fn failure_message_names_mode_step_and_worst_particle_and_keeps_the_state() {
+    let b = common::backend(BackendChoice::Cpu).unwrap();
+    let dir = std::env::temp_dir().join(format!("sphgpu-watchdog-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let scene = sphgpu::scene::Scene::default_cavity()
+        .with_overrides(&["particles.resolution=24".into(), "time.dt=0.02".into(), "time.unchecked_dt=true".into()])
+        .unwrap();
+    let e =
+        solver::run(&scene, &RunOptions { out_dir: Some(dir.clone()), backend: b, quiet: true, ..Default::default() })
+            .err()
+            .expect("dt = 0.02 s (~11x the limit) must fail");
+    let f = e.downcast_ref::<RunFailure>().expect("a RunFailure");
+    let msg = f.to_string();
+    assert!(
+        msg.contains(&format!("step {}", f.step)) && msg.contains(f.mode.name()) && msg.contains("worst particle id"),
+        "{msg}"
+    );
+    assert!(dir.join("failed_state.vtu").exists() && dir.join("diagnostics.csv").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
