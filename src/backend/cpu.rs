@@ -646,7 +646,7 @@ impl<const D: usize> Cpu<D> {
             (a2 as f64).sqrt(),
         );
         self.counters.reductions += t0.elapsed();
-        c.min()
+        c.min().min(self.st.dt_surface)
     }
 
     /// One kick-drift-kick step of length dt.
