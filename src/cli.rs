@@ -84,10 +84,14 @@ pub struct RunArgs {
     pub resume: Option<PathBuf>,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct ValidateArgs {
-    /// Case: cavity-re100, cavity-re1000, cavity-re10000, droplet, taylor-green, poiseuille.
+    /// Case: cavity-re100, cavity-re1000, cavity-re10000, droplet, taylor-green, poiseuille, or
+    /// all (every case, or those given with --cases; a summary table goes to the output folder).
     pub case: String,
+    /// With `all`: the cases to run, comma-separated (default: every case).
+    #[arg(long, value_delimiter = ',')]
+    pub cases: Vec<String>,
     /// Droplet: particles across the box (default 120, the paper's).
     #[arg(long)]
     pub resolution: Option<u32>,
@@ -453,6 +457,9 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
             ..Default::default()
         },
     )?;
+    if !rows.iter().any(|r| r.resolution == ref_res) {
+        println!("{}: bound not checked: the ladder lacks the reference resolution {ref_res}", a.case);
+    }
     if let Some(r) = rows.iter().find(|r| r.resolution == ref_res) {
         let pass = r.error <= bound;
         println!(
@@ -468,7 +475,65 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
     Ok(())
 }
 
+/// Every validation case, in the order `validate all` runs them.
+pub const ALL_CASES: [&str; 6] =
+    ["cavity-re100", "taylor-green", "poiseuille", "droplet", "cavity-re1000", "cavity-re10000"];
+
+fn validate_all(a: &ValidateArgs) -> Result<()> {
+    let cases: Vec<String> =
+        if a.cases.is_empty() { ALL_CASES.iter().map(|s| s.to_string()).collect() } else { a.cases.clone() };
+    if let Some(c) = cases.iter().find(|c| !ALL_CASES.contains(&c.as_str())) {
+        bail!("--cases: unknown case `{c}`: choose from {}", ALL_CASES.join(", "));
+    }
+    let base = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate"));
+    crate::output::prepare_dir(&base)?;
+    let mut rows = Vec::new();
+    for c in &cases {
+        println!("== {c}");
+        let mut sub = a.clone();
+        sub.case = c.clone();
+        sub.out = Some(base.join(c));
+        let t0 = std::time::Instant::now();
+        let r = validate_cmd(sub);
+        let secs = t0.elapsed().as_secs_f64();
+        let (pass, note) = match &r {
+            Ok(()) => (true, String::new()),
+            Err(e) => (false, format!("{e:#}").replace('\n', " ")),
+        };
+        println!(
+            "== {c}: {} in {secs:.1} s{}",
+            if pass { "pass" } else { "FAIL" },
+            if pass { String::new() } else { format!(": {note}") }
+        );
+        rows.push(
+            serde_json::json!({"case": c, "pass": pass, "wall_seconds": secs, "note": note, "folder": base.join(c)}),
+        );
+    }
+    let mut md = String::from("| case | result | wall time (s) | note |\n|---|---|---|---|\n");
+    for r in &rows {
+        md.push_str(&format!(
+            "| {} | {} | {:.1} | {} |\n",
+            r["case"].as_str().unwrap_or(""),
+            if r["pass"].as_bool().unwrap_or(false) { "pass" } else { "FAIL" },
+            r["wall_seconds"].as_f64().unwrap_or(0.0),
+            r["note"].as_str().unwrap_or("")
+        ));
+    }
+    crate::output::write_atomic(&base.join("summary.md"), md.as_bytes())?;
+    crate::output::write_atomic(&base.join("summary.json"), serde_json::to_string_pretty(&rows)?.as_bytes())?;
+    let failed: Vec<&str> =
+        rows.iter().filter(|r| !r["pass"].as_bool().unwrap_or(false)).filter_map(|r| r["case"].as_str()).collect();
+    println!("summary in {}", base.join("summary.md").display());
+    if !failed.is_empty() {
+        bail!("{} of {} validation cases failed: {}", failed.len(), rows.len(), failed.join(", "));
+    }
+    Ok(())
+}
+
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
+    if a.case == "all" {
+        return validate_all(&a);
+    }
     if a.case == "droplet" {
         return validate_droplet(&a);
     }
@@ -478,7 +543,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let case = CASES.iter().find(|c| c.name == a.case).ok_or_else(|| {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         anyhow!(
-            "unknown validation case `{}`: choose one of {}, droplet, taylor-green, poiseuille",
+            "unknown validation case `{}`: choose one of {}, droplet, taylor-green, poiseuille, all",
             a.case,
             names.join(", ")
         )
