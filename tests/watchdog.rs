@@ -48,5 +48,9 @@ fn failure_message_names_mode_step_and_worst_particle_and_keeps_the_state() {
         "{msg}"
     );
     assert!(dir.join("failed_state.vtu").exists() && dir.join("diagnostics.csv").exists());
+    // the last good state is a restart point, earlier than the failure
+    assert!(msg.contains("the last good state"), "{msg}");
+    let (ck, _) = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    assert!(ck.t < f.t && ck.pos.iter().all(|x| x.is_finite()), "last good t = {} vs failure t = {}", ck.t, f.t);
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -199,6 +199,8 @@ pub fn run_observed(
     if opts.resume.is_none() {
         write_frame(&mut be, &mut frames, 0)?;
     }
+    // the last state that passed the watchdog, kept so a failing run can leave a restart point
+    let mut last_good = if opts.out_dir.is_some() { Some((be.checkpoint()?, k0, frames.clone())) } else { None };
     let wall0 = Instant::now();
     let steps0 = be.steps();
     let mut steady = false;
@@ -224,6 +226,20 @@ pub fn run_observed(
                     // the failing state, for inspection; not part of the .pvd series
                     vtk::write_vtu(&dir.join("failed_state.vtu"), &snap)?;
                     saved = format!("; failing state in {}", dir.join("failed_state.vtu").display());
+                    if let Some((ck, kk, fr)) = &last_good {
+                        let meta = output::checkpoint::RunMeta {
+                            scene_toml: scene_toml.clone(),
+                            output_index: *kk,
+                            frames: fr.clone(),
+                        };
+                        output::checkpoint::write(&dir.join("checkpoint.bin"), ck, &meta)?;
+                        saved.push_str(&format!(
+                            "; the last good state (t = {:.6} s) is in {}: change the scene with --set and continue with `sphgpu run --resume {}`",
+                            ck.t,
+                            dir.join("checkpoint.bin").display(),
+                            dir.display()
+                        ));
+                    }
                 }
                 let last_good = history.last().map_or(0.0, |h| h.t);
                 return Err(watchdog::RunFailure {
@@ -274,6 +290,9 @@ pub fn run_observed(
         }
         if let Some(dir) = &opts.out_dir {
             output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
+        }
+        if last_good.is_some() {
+            last_good = Some((be.checkpoint()?, k, frames.clone()));
         }
         if (k - k0) % ck_every == 0 || (k == n_out && ck_every != usize::MAX) {
             save_checkpoint(&mut be, k, &frames)?;
