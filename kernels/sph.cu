@@ -202,6 +202,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float inv_h = 1.0f / P.h;
         float2 ti = pterm[i];
         unsigned pi = phase_of(phase, i);
+        bool gravity_on = P.gravity[0] != 0.0f || P.gravity[1] != 0.0f || P.gravity[2] != 0.0f;
         float mu_i = P.mu[pi];
         for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
             float f = kernel_f(r2, inv_h, P.gfac);
@@ -211,7 +212,17 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                 float mu_j = P.mu[__ldg(&phase[j])];
                 mu = 2.0f * mu_i * mu_j / (mu_i + mu_j);  // harmonic mean across phases
             }
-            float pt = -(ti.x + tj.x) * f;
+            float pj = tj.x;
+            if (s && gravity_on) {
+                // ghost pressure with the hydrostatic correction p_j + rho_j g.(x_ghost - x_j)
+                float gd = 0.0f;
+#pragma unroll
+                for (int k = 0; k < D; ++k)  // mirrored (wall-normal) axes only
+                    if (s & (3u << (2 * k))) gd += P.gravity[k] * (xi[k] - r[k] - __ldg(&x[k][j]));
+                float rho_j = P.mass[phase_of(phase, j)] * rsqrtf(tj.y);
+                pj += rho_j * gd * tj.y;
+            }
+            float pt = -(ti.x + pj) * f;
             float visc = mu * (ti.y + tj.y) * f * r2 / (r2 + P.eta2);
 #pragma unroll
             for (int k = 0; k < D; ++k) {

@@ -95,7 +95,7 @@ pub struct ValidateArgs {
     /// Droplet: particles across the box (default 120, the paper's).
     #[arg(long)]
     pub resolution: Option<u32>,
-    /// taylor-green / poiseuille: resolution ladder, particles across (default 32,64,128 / 16,32,64).
+    /// taylor-green / poiseuille / hydrostatic: resolution ladder, particles across (default 32,64,128 / 16,32,64 / 16,32,64).
     #[arg(long, value_delimiter = ',')]
     pub ladder: Vec<u32>,
     /// taylor-green / poiseuille: backends of the ladder, comma-separated (default: the --backend one).
@@ -361,6 +361,8 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
 /// Taylor-Green decay rate within 2% at 64^2; Poiseuille steady profile within 1% at 32 across.
 pub const TG_BOUND: (u32, f64) = (64, 0.02);
 pub const POISEUILLE_BOUND: (u32, f64) = (32, 0.01);
+/// Hydrostatic tank: pressure gradient within 1% at 32 across (measured in docs/validation.md).
+pub const HYDROSTATIC_BOUND: (u32, f64) = (32, 0.01);
 
 fn validate_analytic(a: &ValidateArgs) -> Result<()> {
     use crate::output::plots;
@@ -372,6 +374,11 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
         vec![32, 64, 128]
     } else {
         vec![16, 32, 64]
+    };
+    let run_one = |n: u32, opts: &RunOptions| match a.case.as_str() {
+        "taylor-green" => analytic::taylor_green(n, opts),
+        "poiseuille" => analytic::poiseuille(n, opts),
+        _ => analytic::hydrostatic(n, opts),
     };
     let backends = if a.backends.is_empty() { vec![a.common.backend] } else { a.backends.clone() };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join(&a.case));
@@ -389,7 +396,7 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
             ..Default::default()
         };
         for &n in &ladder {
-            let r = if tg { analytic::taylor_green(n, &opts)? } else { analytic::poiseuille(n, &opts)? };
+            let r = run_one(n, &opts)?;
             println!(
                 "{:<13} {:<8} {:<5} {:<8} {:<10.3e} {:<8.2} {}",
                 r.case, r.backend, r.resolution, r.particles, r.error, r.wall_seconds, r.steps
@@ -397,8 +404,11 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
             rows.push(r);
         }
     }
-    let (ref_res, bound) = if tg { TG_BOUND } else { POISEUILLE_BOUND };
-    let what = if tg { "relative error of the energy decay rate" } else { "L2 error of the steady profile / u_max" };
+    let (ref_res, bound, what) = match a.case.as_str() {
+        "taylor-green" => (TG_BOUND.0, TG_BOUND.1, "relative error of the energy decay rate"),
+        "poiseuille" => (POISEUILLE_BOUND.0, POISEUILLE_BOUND.1, "L2 error of the steady profile / u_max"),
+        _ => (HYDROSTATIC_BOUND.0, HYDROSTATIC_BOUND.1, "relative error of the pressure gradient"),
+    };
     crate::output::write_atomic(
         &out.join(format!("{}.json", a.case)),
         serde_json::to_string_pretty(&rows)?.as_bytes(),
@@ -537,13 +547,13 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if a.case == "droplet" {
         return validate_droplet(&a);
     }
-    if a.case == "taylor-green" || a.case == "poiseuille" {
+    if a.case == "taylor-green" || a.case == "poiseuille" || a.case == "hydrostatic" {
         return validate_analytic(&a);
     }
     let case = CASES.iter().find(|c| c.name == a.case).ok_or_else(|| {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         anyhow!(
-            "unknown validation case `{}`: choose one of {}, droplet, taylor-green, poiseuille, all",
+            "unknown validation case `{}`: choose one of {}, droplet, taylor-green, poiseuille, hydrostatic, all",
             a.case,
             names.join(", ")
         )

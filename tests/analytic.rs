@@ -32,3 +32,14 @@ per_backend!(taylor_green_decay, |opts| {
     eprintln!("taylor-green 32 on {}: decay-rate error {:.3e}, details {:?}", r.backend, r.error, r.details);
     assert!(r.error <= 0.05, "decay-rate error {:.3e}", r.error);
 });
+
+// Hydrostatic tank, 32 across: pressure gradient within 1% of -rho g (measured 0.34% on the CPU;
+// the wall ghosts carry the hydrostatic pressure correction), and the tank at rest: largest
+// speed below 1e-3 sqrt(g H) after 3 s (measured 1.4e-4).
+per_backend!(hydrostatic_tank, |opts| {
+    let r = analytic::hydrostatic(32, &RunOptions { out_dir: None, backend: opts, quiet: true, ..Default::default() })
+        .unwrap();
+    eprintln!("hydrostatic 32 on {}: gradient error {:.3e}, details {:?}", r.backend, r.error, r.details);
+    assert!(r.error <= 0.01, "pressure-gradient error {:.3e}", r.error);
+    assert!(r.details[2].1 < 1e-3, "residual speed {:.3e} sqrt(gH)", r.details[2].1);
+});

@@ -166,7 +166,7 @@ const CLI_CASES: &[CliCase] = &[
     ),
     cli(
         &["validate", "nosuchcase", "--backend", "cpu", "-q", "--out", "{out}"],
-        &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000, droplet, taylor-green, poiseuille, all"],
+        &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000, droplet, taylor-green, poiseuille, hydrostatic, all"],
     ),
 ];
 

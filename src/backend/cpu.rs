@@ -417,6 +417,8 @@ impl<const D: usize> Cpu<D> {
         let inv_h = 1.0 / p.h;
         let multi = !phase.is_empty();
         let shifting = !self.shift.is_empty();
+        let gravity_on = p.gravity.iter().any(|g| *g != 0.0);
+        let x = &self.x;
         let shift_scale = p.shift_a * p.h * self.dt_last as f32;
         let shift_ptr = SharedMut(self.shift.as_mut_ptr());
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
@@ -424,12 +426,27 @@ impl<const D: usize> Cpu<D> {
             let ti = pterm[i];
             let vi = v[i];
             let pi = Params::phase_of(phase, i);
+            let xi = x[i];
             let mut acc = [0.0f32; D];
             view.visit(i, |j, r, r2, s| {
                 let f = kernel::grad_factor(r2, inv_h, p.gfac);
                 let tj = pterm[j];
                 let mu = if multi { harmonic_mean(p.mu[pi], p.mu[phase[j] as usize]) } else { p.mu[0] };
-                let pres_term = -(ti[0] + tj[0]) * f;
+                let mut pj = tj[0];
+                if s != 0 && gravity_on {
+                    // ghost pressure with the hydrostatic correction p_j + rho_j g.(x_ghost - x_j)
+                    let xj = x[j];
+                    let mut gd = 0.0f32;
+                    for k in 0..D {
+                        // only the mirrored (wall-normal) axes: the others may carry a periodic shift
+                        if s & (0b11 << (2 * k)) != 0 {
+                            gd += p.gravity[k] * (xi[k] - r[k] - xj[k]);
+                        }
+                    }
+                    let rho_j = p.mass[Params::phase_of(phase, j)] / tj[1].sqrt();
+                    pj += rho_j * gd * tj[1];
+                }
+                let pres_term = -(ti[0] + pj) * f;
                 let visc = mu * (ti[1] + tj[1]) * f * r2 / (r2 + p.eta2);
                 let vj = v[j];
                 for k in 0..D {

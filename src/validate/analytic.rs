@@ -12,6 +12,7 @@ use std::f64::consts::PI;
 
 pub const TAYLOR_GREEN: &str = include_str!("../../cases/taylor_green.toml");
 pub const POISEUILLE: &str = include_str!("../../cases/poiseuille.toml");
+pub const HYDROSTATIC: &str = include_str!("../../cases/hydrostatic.toml");
 
 /// Start of the window over which the Taylor-Green decay rate is fitted (s = L/U): after the
 /// acoustic start-up transient of the weakly-compressible start from uniform pressure.
@@ -146,6 +147,42 @@ pub fn poiseuille(resolution: u32, opts: &RunOptions) -> Result<CaseErrors> {
         particles: res.summary.particles,
         error: steady,
         details: vec![("transient_l2_rel_at_t0.05".into(), transient.unwrap_or(f64::NAN))],
+        wall_seconds: res.summary.wall_seconds,
+        steps: res.summary.steps,
+        backend: res.summary.backend.kind.clone(),
+        block_size: res.summary.backend.block_size,
+    })
+}
+
+/// Hydrostatic tank with `resolution` particles across: relative error of the pressure gradient
+/// (least-squares slope of p against y over the particles between 0.1 H and 0.9 H) against
+/// -rho g with the particles' mean density, and the largest residual speed over sqrt(g H).
+pub fn hydrostatic(resolution: u32, opts: &RunOptions) -> Result<CaseErrors> {
+    let sc = Scene::from_toml(HYDROSTATIC, "cases/hydrostatic.toml")?
+        .with_overrides(&[format!("particles.resolution={resolution}"), "output.vtk=false".into()])?;
+    let g = -sc.gravity[1];
+    let hgt = sc.domain.size[1];
+    let res = solver::run(&sc, opts)?;
+    let s = &res.last;
+    let (mut ys, mut ps, mut rho_sum) = (Vec::new(), Vec::new(), 0.0);
+    for i in 0..s.len() {
+        let y = s.pos[2 * i + 1] as f64;
+        rho_sum += s.rho[i] as f64;
+        if y > 0.1 * hgt && y < 0.9 * hgt {
+            ys.push(y);
+            ps.push(s.p[i] as f64);
+        }
+    }
+    let rho_mean = rho_sum / s.len() as f64;
+    let slope = least_squares_slope(&ys, &ps);
+    let exact = -rho_mean * g;
+    let vmax = res.history.last().map_or(0.0, |d| d.max_speed) / (g * hgt).sqrt();
+    Ok(CaseErrors {
+        case: "hydrostatic".into(),
+        resolution,
+        particles: res.summary.particles,
+        error: (slope - exact).abs() / exact.abs(),
+        details: vec![("dp_dy".into(), slope), ("dp_dy_exact".into(), exact), ("max_speed_over_sqrt_gH".into(), vmax)],
         wall_seconds: res.summary.wall_seconds,
         steps: res.summary.steps,
         backend: res.summary.backend.kind.clone(),
