@@ -574,6 +574,14 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let (err, res) = (&run.errors, &run.result);
     let label = format!("{} particles, mean of {} samples", res.summary.particles, run.average.samples);
     cavity::write_profiles(&out, &run.average, &label)?;
+    cavity::write_field_map(
+        &out,
+        &run.params,
+        &run.result.last,
+        scene.max_wall_speed(),
+        50,
+        &format!("cavity Re {}: |u|/U on a 50 x 50 grid, t = {:.1} s", case.re, run.result.last.time),
+    )?;
     let record = serde_json::json!({
         "case": case.name,
         "errors": err,

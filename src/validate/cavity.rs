@@ -274,3 +274,25 @@ pub fn write_profiles(dir: &Path, avg: &ProfileAverage, label: &str) -> Result<(
         chart(&format!("v on y = 0.5, Re = {re}"), "x / L", "v / U", v, gv.points.clone(), plots::Legend::LowerLeft);
     plots::panels(&dir.join("profiles.png"), &[cu, cv])
 }
+
+/// The paper's Figure 4: the velocity field projected onto a regular `n` x `n` grid by SPH
+/// interpolation (ghosts included), drawn as a speed colour map with arrows every few cells.
+pub fn write_field_map(dir: &Path, p: &Params, s: &Snapshot, lid_speed: f64, n: usize, title: &str) -> Result<()> {
+    let lx = p.box_hi[0] as f64;
+    let ly = p.box_hi[1] as f64;
+    let pts: Vec<[f64; 3]> = (0..n * n)
+        .map(|k| {
+            let (ix, iy) = (k % n, k / n);
+            [(ix as f64 + 0.5) * lx / n as f64, (iy as f64 + 0.5) * ly / n as f64, 0.5 * p.box_hi[2] as f64]
+        })
+        .collect();
+    let v = interp::velocity_at(p, s, &pts);
+    let speed: Vec<f64> = v.iter().map(|u| (u[0] * u[0] + u[1] * u[1]).sqrt() / lid_speed).collect();
+    let step = (n / 17).max(1);
+    let arrows: Vec<(f64, f64, f64, f64)> = (0..n * n)
+        .filter(|k| (k % n) % step == step / 2 && (k / n) % step == step / 2)
+        .filter(|&k| v[k][0].is_finite() && v[k][1].is_finite())
+        .map(|k| (pts[k][0], pts[k][1], v[k][0], v[k][1]))
+        .collect();
+    plots::field_map(&dir.join("field.png"), title, n, n, [0.0, lx, 0.0, ly], &speed, "|u| / U", &arrows)
+}
