@@ -791,11 +791,6 @@ impl Cuda {
             None => Ok(Vec::new()),
         }
     }
-
-    /// Memory the driver reports as taken by this backend's buffers (bytes).
-    pub fn measured_memory(&self) -> u64 {
-        self.memory
-    }
 }
 
 impl Backend for Cuda {

@@ -123,13 +123,6 @@ pub fn errors(re: u32, su: &[(f64, f64)], sv: &[(f64, f64)]) -> Result<CavityErr
     Ok(CavityErrors { re, rms_u, max_u, rms_v, max_v, stations_u: nu, stations_v: nv, excluded })
 }
 
-/// Compare one snapshot with Ghia's tables.
-pub fn compare(p: &Params, s: &Snapshot, lid_speed: f64, re: u32) -> Result<CavityErrors> {
-    let mut acc = ProfileAverage::new(re)?;
-    acc.add(p, s, lid_speed);
-    acc.errors()
-}
-
 /// Running mean of the centre-line profiles at Ghia's stations and on a fine 101-point line.
 #[derive(Clone, Debug)]
 pub struct ProfileAverage {
