@@ -322,7 +322,7 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     let mut results = Vec::new();
     println!("sigma    N      T_sph (s)  T_Lamb (s)  error    gas in  drop out  wall s");
     for (k, &sg) in sigmas.iter().enumerate() {
-        let r = droplet::run(sg, res, periods, &opts, k == sigmas.len() / 2)?;
+        let r = droplet::run_with(sg, res, periods, &a.sets, &opts, k == sigmas.len() / 2)?;
         println!(
             "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<7} {:<9} {:.1}",
             sg,

@@ -182,7 +182,19 @@ pub fn run(
     opts: &RunOptions,
     keep_snapshots: bool,
 ) -> Result<DropletResult> {
-    let sc = scene(sigma, resolution, periods)?;
+    run_with(sigma, resolution, periods, &[], opts, keep_snapshots)
+}
+
+/// [`run`] with extra `key=value` scene overrides applied after the sweep's own.
+pub fn run_with(
+    sigma: f64,
+    resolution: u32,
+    periods: f64,
+    sets: &[String],
+    opts: &RunOptions,
+    keep_snapshots: bool,
+) -> Result<DropletResult> {
+    let sc = scene(sigma, resolution, periods)?.with_overrides(sets)?;
     let r = R_OVER_L * sc.domain.size[0];
     let t_lamb = lamb_period(r, sc.phases[1].density, sc.phases[0].density, sigma);
     let dr = sc.spacing();
