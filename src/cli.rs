@@ -95,7 +95,7 @@ pub struct ValidateArgs {
     /// Droplet: particles across the box (default 120, the paper's).
     #[arg(long)]
     pub resolution: Option<u32>,
-    /// taylor-green / poiseuille / hydrostatic: resolution ladder, particles across (default 32,64,128 / 16,32,64 / 16,32,64).
+    /// Resolution ladder, particles across: taylor-green / poiseuille / hydrostatic (default 32,64,128 / 16,32,64 / 16,32,64); for a cavity case each rung is a full validation and a ladder table and charts are written.
     #[arg(long, value_delimiter = ',')]
     pub ladder: Vec<u32>,
     /// taylor-green / poiseuille: backends of the ladder, comma-separated (default: the --backend one).
@@ -540,6 +540,98 @@ fn validate_all(a: &ValidateArgs) -> Result<()> {
     Ok(())
 }
 
+/// A resolution ladder of one cavity case: each rung is a full validation run (its own folder);
+/// the error is the mean of the RMS u and RMS v errors. Writes the ladder table and the
+/// convergence and accuracy-against-speed charts.
+fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
+    use crate::output::plots;
+    let base = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join(&a.case));
+    crate::output::prepare_dir(&base)?;
+    let mut rows: Vec<(u32, f64, f64, f64, f64, String)> = Vec::new();
+    for &n in &a.ladder {
+        let mut sub = a.clone();
+        sub.ladder.clear();
+        sub.sets.push(format!("particles.resolution={n}"));
+        sub.out = Some(base.join(format!("n{n}")));
+        sub.quiet = true;
+        let _ = validate_cmd(sub); // a coarse rung may fail the bound: the table says so
+        let rec: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(base.join(format!("n{n}")).join("validation.json"))?)?;
+        let e = &rec["errors"];
+        rows.push((
+            n,
+            e["rms_u"].as_f64().unwrap_or(f64::NAN),
+            e["rms_v"].as_f64().unwrap_or(f64::NAN),
+            rec["wall_seconds"].as_f64().unwrap_or(f64::NAN),
+            rec["steps"].as_f64().unwrap_or(f64::NAN),
+            rec["backend"]["kind"].as_str().unwrap_or("").to_string(),
+        ));
+    }
+    println!("{} ladder: N across, RMS u, RMS v, wall s, steps", a.case);
+    for r in &rows {
+        println!("{:<5} {:.4} {:.4} {:.1} {}", r.0, r.1, r.2, r.3, r.4);
+    }
+    let err = |r: &(u32, f64, f64, f64, f64, String)| 0.5 * (r.1 + r.2);
+    let xs: Vec<f64> = rows.iter().map(|r| (r.0 as f64).ln()).collect();
+    let ys: Vec<f64> = rows.iter().map(|r| err(r).ln()).collect();
+    if rows.len() >= 2 {
+        let n = xs.len() as f64;
+        let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+        let slope = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+            / xs.iter().map(|x| (x - mx) * (x - mx)).sum::<f64>();
+        println!("observed order of the mean RMS error: {:.2}", -slope);
+    }
+    let table: Vec<Vec<f64>> = rows.iter().map(|r| vec![r.0 as f64, r.1, r.2, r.3, r.4]).collect();
+    crate::output::write_atomic(
+        &base.join("ladder.csv"),
+        crate::output::csv::table(&["resolution", "rms_u", "rms_v", "wall_s", "steps"], &table).as_bytes(),
+    )?;
+    let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.3, err(r))).collect();
+    let mut front: Vec<(f64, f64)> =
+        crate::validate::analytic::pareto_front(&pts).into_iter().map(|i| pts[i]).collect();
+    front.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let kind = rows.first().map_or(String::new(), |r| r.5.clone());
+    plots::line_chart(
+        &base.join("ladder_convergence.png"),
+        &plots::Chart {
+            title: format!("{}: RMS error against Ghia", a.case),
+            x_label: "particles across".into(),
+            y_label: "RMS error / U".into(),
+            log_x: true,
+            log_y: true,
+            series: vec![
+                plots::Series {
+                    label: "RMS u".into(),
+                    points: rows.iter().map(|r| (r.0 as f64, r.1)).collect(),
+                    style: plots::Style::LinePoints,
+                },
+                plots::Series {
+                    label: "RMS v".into(),
+                    points: rows.iter().map(|r| (r.0 as f64, r.2)).collect(),
+                    style: plots::Style::LinePoints,
+                },
+            ],
+            ..Default::default()
+        },
+    )?;
+    plots::line_chart(
+        &base.join("ladder_error_vs_time.png"),
+        &plots::Chart {
+            title: format!("{}: accuracy against speed", a.case),
+            x_label: "wall time (s)".into(),
+            y_label: "mean RMS error / U".into(),
+            log_x: true,
+            log_y: true,
+            series: vec![
+                plots::Series { label: kind, points: pts.clone(), style: plots::Style::Points },
+                plots::Series { label: "Pareto front".into(), points: front, style: plots::Style::Dashed },
+            ],
+            ..Default::default()
+        },
+    )?;
+    Ok(())
+}
+
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if a.case == "all" {
         return validate_all(&a);
@@ -549,6 +641,9 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     }
     if a.case == "taylor-green" || a.case == "poiseuille" || a.case == "hydrostatic" {
         return validate_analytic(&a);
+    }
+    if !a.ladder.is_empty() && a.case.starts_with("cavity") {
+        return validate_cavity_ladder(&a);
     }
     let case = CASES.iter().find(|c| c.name == a.case).ok_or_else(|| {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
