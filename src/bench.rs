@@ -535,17 +535,6 @@ pub struct Machine {
     pub gpus: Vec<String>,
 }
 
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
-}
-
 /// Describe this machine (GPU names taken from the rows).
 pub fn machine(rows: &[BenchRow]) -> Machine {
     let mut gpus: Vec<String> = Vec::new();
@@ -555,7 +544,7 @@ pub fn machine(rows: &[BenchRow]) -> Machine {
         }
     }
     Machine {
-        cpu_model: cpu_model(),
+        cpu_model: crate::backend::cpu::cpu_model(),
         logical_cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
         rayon_threads: rayon::current_num_threads(),
         os: std::env::consts::OS.into(),

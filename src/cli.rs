@@ -575,11 +575,10 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     let xs: Vec<f64> = rows.iter().map(|r| (r.0 as f64).ln()).collect();
     let ys: Vec<f64> = rows.iter().map(|r| err(r).ln()).collect();
     if rows.len() >= 2 {
-        let n = xs.len() as f64;
-        let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
-        let slope = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
-            / xs.iter().map(|x| (x - mx) * (x - mx)).sum::<f64>();
-        println!("observed order of the mean RMS error: {:.2}", -slope);
+        println!(
+            "observed order of the mean RMS error: {:.2}",
+            -crate::validate::analytic::least_squares_slope(&xs, &ys)
+        );
     }
     let table: Vec<Vec<f64>> = rows.iter().map(|r| vec![r.0 as f64, r.1, r.2, r.3, r.4]).collect();
     crate::output::write_atomic(

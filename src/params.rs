@@ -87,6 +87,50 @@ impl Params {
             phase[i] as usize
         }
     }
+    /// Walls within one support radius of `x` (one entry per axis), as a wall-bit mask.
+    #[inline(always)]
+    pub fn near_walls(&self, x: &[f32]) -> u32 {
+        let mut m = 0u32;
+        for (k, &c) in x.iter().enumerate() {
+            if c - self.box_lo[k] < self.support {
+                m |= wall_bit(k, false);
+            }
+            if self.box_hi[k] - c < self.support {
+                m |= wall_bit(k, true);
+            }
+        }
+        m & self.walls
+    }
+
+    /// Is mask `s` a valid set of walls to mirror through (never both walls of one axis)?
+    #[inline(always)]
+    pub fn valid_mirror(s: u32) -> bool {
+        s & (s >> 1) & 0b01_0101 == 0
+    }
+
+    /// Coordinate `k` of the ghost image of a particle at `x` through the walls in mask `s`.
+    #[inline(always)]
+    pub fn mirror_coord(&self, k: usize, s: u32, x: f32) -> f32 {
+        if s & wall_bit(k, false) != 0 {
+            2.0 * self.box_lo[k] - x
+        } else if s & wall_bit(k, true) != 0 {
+            2.0 * self.box_hi[k] - x
+        } else {
+            x
+        }
+    }
+
+    /// Component `k` of 2 x the mean velocity of the walls in mask `s`: a ghost image of a
+    /// particle with velocity v moves at this - v (no-slip); 0 for s = 0.
+    pub fn twice_wall_velocity(&self, s: u32, k: usize) -> f32 {
+        let cnt = s.count_ones();
+        if cnt == 0 {
+            return 0.0;
+        }
+        let sum: f32 = (0..6).filter(|b| s & (1 << b) != 0).map(|b| self.wall_vel[b][k]).sum();
+        sum * (2.0 / cnt as f32)
+    }
+
     pub fn has_wall(&self, axis: usize, high: bool) -> bool {
         self.walls & wall_bit(axis, high) != 0
     }

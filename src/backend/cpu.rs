@@ -26,17 +26,21 @@ pub fn create(params: &Params, set: &ParticleSet, stepping: Stepping) -> Result<
     }
 }
 
-/// Host-side CPU name for reports.
-pub fn cpu_name() -> String {
-    let model = std::fs::read_to_string("/proc/cpuinfo")
+/// The CPU model from /proc/cpuinfo (the architecture where there is none).
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
             s.lines()
                 .find(|l| l.starts_with("model name"))
                 .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
         })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
-    format!("{model}, {} rayon threads", rayon::current_num_threads())
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// Host-side CPU name for reports.
+pub fn cpu_name() -> String {
+    format!("{}, {} rayon threads", cpu_model(), rayon::current_num_threads())
 }
 
 /// Everything the neighbour loop reads: positions and the cell ranges.
@@ -45,12 +49,6 @@ struct View<'a, const D: usize> {
     x: &'a [[f32; D]],
     /// CSR offsets: the particles of cell c are `start[c]..start[c + 1]`.
     start: &'a [u32],
-}
-
-/// Is mask `s` a valid set of walls to mirror through (never both walls of one axis)?
-#[inline(always)]
-fn valid_mirror(s: u32) -> bool {
-    s & (s >> 1) & 0b01_0101 == 0
 }
 
 #[inline(always)]
@@ -72,52 +70,13 @@ fn cell_hash<const D: usize>(p: &Params, c: &[i32; D]) -> u32 {
     h
 }
 
-/// Walls within one support radius of `x`.
-#[inline(always)]
-fn near_walls<const D: usize>(p: &Params, x: &[f32; D]) -> u32 {
-    let mut m = 0u32;
-    for k in 0..D {
-        if x[k] - p.box_lo[k] < p.support {
-            m |= 1 << (2 * k);
-        }
-        if p.box_hi[k] - x[k] < p.support {
-            m |= 1 << (2 * k + 1);
-        }
-    }
-    m & p.walls
-}
-
 #[inline(always)]
 fn mirror<const D: usize>(p: &Params, x: &[f32; D], s: u32) -> [f32; D] {
     let mut y = *x;
     for k in 0..D {
-        if s & (1 << (2 * k)) != 0 {
-            y[k] = 2.0 * p.box_lo[k] - x[k];
-        } else if s & (1 << (2 * k + 1)) != 0 {
-            y[k] = 2.0 * p.box_hi[k] - x[k];
-        }
+        y[k] = p.mirror_coord(k, s, x[k]);
     }
     y
-}
-
-/// 2 * (mean velocity of the walls in mask `s`): ghost velocity = this - v_j.
-fn twice_wall_velocity<const D: usize>(p: &Params, s: u32) -> [f32; D] {
-    let mut u = [0.0f32; D];
-    let cnt = s.count_ones();
-    if cnt == 0 {
-        return u;
-    }
-    for b in 0..6 {
-        if s & (1 << b) != 0 {
-            for (k, uk) in u.iter_mut().enumerate() {
-                *uk += p.wall_vel[b][k];
-            }
-        }
-    }
-    for uk in u.iter_mut() {
-        *uk *= 2.0 / cnt as f32;
-    }
-    u
 }
 
 impl<const D: usize> View<'_, D> {
@@ -130,7 +89,7 @@ impl<const D: usize> View<'_, D> {
     fn visit(&self, i: usize, mut f: impl FnMut(usize, [f32; D], f32, u32)) {
         let p = self.p;
         let xi = self.x[i];
-        let near = near_walls(p, &xi);
+        let near = p.near_walls(&xi);
         let c = cell_coord(p, &xi);
         let s2 = p.support * p.support;
         let nrow = 3usize.pow(D as u32 - 1);
@@ -190,7 +149,7 @@ impl<const D: usize> View<'_, D> {
                             // iterate the non-empty subsets of the near walls
                             let mut s = near;
                             while s != 0 {
-                                if valid_mirror(s) {
+                                if Params::valid_mirror(s) {
                                     let y = mirror(p, &xj, s);
                                     let mut ri = [0.0f32; D];
                                     let mut ri2 = 0.0f32;
@@ -281,7 +240,7 @@ impl<const D: usize> Cpu<D> {
             v[i].copy_from_slice(&set.vel[i * D..(i + 1) * D]);
         }
         let nc = params.ncell_total as usize;
-        let img_vel = (0..64).map(|s| twice_wall_velocity::<D>(params, s)).collect();
+        let img_vel = (0..64).map(|s| std::array::from_fn(|k| params.twice_wall_velocity(s, k))).collect();
         let multi = params.nphase > 1;
         let st_on = params.st_coef > 0.0;
         let phase = if multi { set.phase.clone() } else { Vec::new() };

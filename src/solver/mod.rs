@@ -281,7 +281,8 @@ pub fn run_observed(
             }
             return Err(Interrupted(msg).into());
         }
-        let d = be.diagnostics()?;
+        // the watchdog's last check ran at this very state (t_target): reuse it
+        let d = last_check;
         let prev = *history.last().unwrap();
         history.push(d);
         observe(&d, be.as_mut())?;

@@ -34,7 +34,8 @@ pub struct CaseErrors {
     pub block_size: Option<u32>,
 }
 
-fn least_squares_slope(x: &[f64], y: &[f64]) -> f64 {
+/// Least-squares slope of y against x.
+pub fn least_squares_slope(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len() as f64;
     let mx = x.iter().sum::<f64>() / n;
     let my = y.iter().sum::<f64>() / n;

@@ -19,16 +19,8 @@ pub fn velocity_at(p: &Params, s: &Snapshot, points: &[[f64; 3]]) -> Vec<Vec<f64
             let mut num = vec![0.0f64; d];
             let mut den = 0.0f64;
             // mirror masks the point needs (walls within 2h of it)
-            let mut near = 0u32;
-            for k in 0..d {
-                if x[k] - (p.box_lo[k] as f64) < 2.0 * h {
-                    near |= 1 << (2 * k);
-                }
-                if (p.box_hi[k] as f64) - x[k] < 2.0 * h {
-                    near |= 1 << (2 * k + 1);
-                }
-            }
-            near &= p.walls;
+            let xf: Vec<f32> = x[..d].iter().map(|&c| c as f32).collect();
+            let near = p.near_walls(&xf);
             for j in 0..s.len() {
                 let vol = p.mass[s.phase[j] as usize] as f64 / s.rho[j] as f64;
                 let xj = &s.pos[j * d..(j + 1) * d];
@@ -36,34 +28,22 @@ pub fn velocity_at(p: &Params, s: &Snapshot, points: &[[f64; 3]]) -> Vec<Vec<f64
                 let mut sub = near;
                 loop {
                     // sub == near first, then every subset down to 0 (the real particle)
-                    let valid = sub & (sub >> 1) & 0b01_0101 == 0;
-                    if valid {
+                    if Params::valid_mirror(sub) {
                         let mut r2 = 0.0f64;
                         let mut y = [0.0f64; 3];
                         for k in 0..d {
-                            y[k] = xj[k] as f64;
-                            if sub & (1 << (2 * k)) != 0 {
-                                y[k] = 2.0 * p.box_lo[k] as f64 - y[k];
-                            } else if sub & (1 << (2 * k + 1)) != 0 {
-                                y[k] = 2.0 * p.box_hi[k] as f64 - y[k];
-                            }
+                            y[k] = p.mirror_coord(k, sub, xj[k]) as f64;
                             r2 += (x[k] - y[k]) * (x[k] - y[k]);
                         }
                         if r2 < sup2 {
                             let w = kernel::w(r2 as f32, inv_h, norm) as f64 * vol;
-                            // ghost velocity: 2 * mean wall velocity - v_j
-                            let cnt = sub.count_ones() as f64;
                             for k in 0..d {
-                                let mut u = vj[k] as f64;
-                                if sub != 0 {
-                                    let mut uw = 0.0;
-                                    for b in 0..6 {
-                                        if sub & (1 << b) != 0 {
-                                            uw += p.wall_vel[b][k] as f64;
-                                        }
-                                    }
-                                    u = 2.0 * uw / cnt - u;
-                                }
+                                // a ghost image moves at 2 * mean wall velocity - v_j
+                                let u = if sub == 0 {
+                                    vj[k] as f64
+                                } else {
+                                    (p.twice_wall_velocity(sub, k) - vj[k]) as f64
+                                };
                                 num[k] += w * u;
                             }
                             den += w;
