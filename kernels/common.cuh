@@ -17,6 +17,8 @@ struct Params {
     float shift_a;  // particle shifting coefficient (0 = off)
     unsigned clamp_negative;  // 1: p = max(p, 0) after the EOS (free surfaces)
     unsigned visc_form;  // 0: Laplacian (Morris / Hu & Adams); 1: Monaghan-Cleary-Gingold, (d + 2)
+    unsigned cell_div;   // grid cells per support radius m (rows visited: 2m + 1 per axis)
+    float cell_size[3];  // 1 / inv_cell (m)
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
@@ -132,10 +134,29 @@ __device__ __forceinline__ float twice_wall_vel(const Params& P, unsigned s, int
     return cnt ? u * (2.0f / (float)cnt) : 0.0f;
 }
 
+// Lower bound of the distance along axis k from xk to the particles of row `row` (an unwrapped
+// cell index); edge rows of a walled axis reach to infinity outward (particles on a wall are
+// clamped into them). Padded by CLIP_PAD cells. Mirrors row_gap in src/backend/cpu.rs.
+#define CLIP_PAD 1e-4f
+__device__ __forceinline__ float row_gap(const Params& P, int k, int row, float xk) {
+    float cs = P.cell_size[k];
+    bool walled = !(P.periodic & (1u << k));
+    float lo = P.box_lo[k] + (float)row * cs;
+    float below = (walled && row <= 0) ? 0.0f : lo - xk;
+    float above = (walled && row >= (int)P.ncell[k] - 1) ? 0.0f : xk - (lo + cs);
+    return fmaxf(fmaxf(below, above) - CLIP_PAD * cs, 0.0f);
+}
+
 // Visit every real neighbour j of x_i and every ghost image of j within the support:
-// f(j, r_ij, r2, mask). Rows of up to three x-adjacent cells are one CSR index range.
-// `lane` and `tpp`: the candidates of a row are split over a group of tpp threads (tpp = 1 for
-// large N; up to 32 for small N, where one thread per particle leaves most of the GPU idle).
+// f(j, r_ij, r2, mask). With m = P.cell_div cells per support the rows c - m ..= c + m of the
+// transverse axes are visited (3 in 2D, 9 in 3D for the paper's m = 1); cells along x are
+// contiguous in the sorted order, so a row is one CSR index range, clipped along x to the
+// half-width the support circle leaves at the row's distance, and a row beyond the support is
+// skipped. The padded clipping drops only candidates the distance test would reject, so m = 1
+// visits what the unclipped 3^(d-1) rows do, in the same order. Mirrors View::visit in
+// src/backend/cpu.rs. `lane` and `tpp`: the candidates of a row are split over a group of tpp
+// threads (tpp = 1 for large N; up to 32 for small N, where one thread per particle leaves most
+// of the GPU idle).
 template <int D, typename F>
 __device__ __forceinline__ void for_each_neighbour(const Params& P, const float* const* x, const unsigned* cell_start,
                                                    const float* xi, unsigned lane, unsigned tpp, F&& f) {
@@ -143,26 +164,20 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
     int c[3];
     cell_coord<D>(P, xi, c);
     float s2 = P.support * P.support;
-    // x segments of the row: one range of up to three cells, or two across a periodic seam
-    int nx = (int)P.ncell[0];
-    int seg_lo[2], seg_hi[2];
-    float seg_shift[2];
-    int nseg = 1;
-    seg_lo[0] = max(c[0] - 1, 0);
-    seg_hi[0] = min(c[0] + 1, nx - 1);
-    seg_shift[0] = 0.0f;
-    if (P.periodic & 1u) {
-        float lx = P.box_hi[0] - P.box_lo[0];
-        if (c[0] == 0) { seg_lo[1] = nx - 1; seg_hi[1] = nx - 1; seg_shift[1] = -lx; nseg = 2; }
-        else if (c[0] == nx - 1) { seg_lo[1] = 0; seg_hi[1] = 0; seg_shift[1] = lx; nseg = 2; }
-    }
-    const int nrow = (D == 2) ? 3 : 9;
+    const int m = (int)P.cell_div, w = 2 * m + 1;
+    const int nrow = (D == 2) ? w : w * w;
+    const int nx = (int)P.ncell[0];
+    const int nseg = (P.periodic & 1u) ? 3 : 1;
+    const float lx = P.box_hi[0] - P.box_lo[0];
     for (int o = 0; o < nrow; ++o) {
-        int nc[3] = {0, c[1] + (o % 3) - 1, (D == 3) ? c[2] + (o / 3) - 1 : 0};
+        int nc[3] = {0, c[1] + (o % w) - m, (D == 3) ? c[2] + (o / w) - m : 0};
         float shift[3] = {0.0f, 0.0f, 0.0f};
         bool inside = true;
+        float gap2 = 0.0f;
 #pragma unroll
         for (int k = 1; k < D; ++k) {
+            float g = row_gap(P, k, nc[k], xi[k]);
+            gap2 += g * g;
             int n = (int)P.ncell[k];
             float l = P.box_hi[k] - P.box_lo[k];
             if (nc[k] < 0) {
@@ -171,12 +186,23 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
                 if (P.periodic & (1u << k)) { nc[k] -= n; shift[k] = l; } else inside = false;
             }
         }
-        if (!inside) continue;
+        if (!inside || gap2 >= s2) continue;
+        // on a walled axis clamp x into the box first: a particle past a wall sits in the edge
+        // cell (cell_coord clamps it), and its own cell and its neighbours' must stay in the span
+        float x0 = (P.periodic & 1u) ? xi[0] : fminf(fmaxf(xi[0], P.box_lo[0]), P.box_hi[0]);
+        float hw = sqrtf(s2 - gap2) + CLIP_PAD * P.cell_size[0];
+        int xlo = max((int)floorf((x0 - hw - P.box_lo[0]) * P.inv_cell[0]), c[0] - m);
+        int xhi = min((int)floorf((x0 + hw - P.box_lo[0]) * P.inv_cell[0]), c[0] + m);
+        // up to three x segments: the cells inside the box, and across a periodic seam the
+        // wrapped cells below 0 and above nx - 1
         for (int sg = 0; sg < nseg; ++sg) {
-            nc[0] = seg_lo[sg];
-            shift[0] = seg_shift[sg];
+            int lo = sg == 0 ? max(xlo, 0) : (sg == 1 ? xlo + nx : 0);
+            int hi = sg == 0 ? min(xhi, nx - 1) : (sg == 1 ? nx - 1 : xhi - nx);
+            if (lo > hi) continue;
+            nc[0] = lo;
+            shift[0] = sg == 0 ? 0.0f : (sg == 1 ? -lx : lx);
             unsigned h0 = cell_hash<D>(P, nc);
-            unsigned h1 = h0 + (unsigned)(seg_hi[sg] - seg_lo[sg]);
+            unsigned h1 = h0 + (unsigned)(hi - lo);
             unsigned jb = cell_start[h0], je = cell_start[h1 + 1];
             for (unsigned j = jb + lane; j < je; j += tpp) {
                 float xj[D], r[D];

@@ -351,9 +351,13 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, const unsigned *__restrict__ phase, \
         const float *__restrict__ sigma, const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2, unsigned tpp
 
-// 2D: at most 64 registers (70 unbounded): measured 10% faster at N = 4096 and 3% at 262,144 on
-// an H200 (docs/performance.md); forces_3d (81) is left alone, spills would cost more there.
-extern "C" __global__ void __maxnreg__(64) forces_2d(FORCE_ARGS) {
+// 2D: at most FORCES_2D_MAXNREG = 64 registers (88 unbounded; 44 B of spill stores at 64): faster
+// than 72 at every N from 4096 to 262,144 on an H200 and than the unbounded kernel (H100 paper
+// case: 0.2660 against 0.2839 ms/step); docs/performance.md. forces_3d is left unbounded.
+#ifndef FORCES_2D_MAXNREG
+#define FORCES_2D_MAXNREG 64
+#endif
+extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) {
     const float* x[3] = {x0, x1, x2};
     const float* v[3] = {v0, v1, v2};
     float* a[3] = {a0, a1, a2};

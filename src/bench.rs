@@ -115,6 +115,9 @@ pub struct BenchConfig {
     pub block_sweep_n: u64,
     /// Smoothing length over spacing, one size sweep per value.
     pub h_over_dr: Vec<f64>,
+    /// Neighbour-grid cells per support radius of every point (particles.cells_per_support);
+    /// None = the scene default.
+    pub cells_per_support: Option<u32>,
     /// Timed steps per point; None = about [`TARGET_SECONDS`] of wall time per point.
     pub steps: Option<u64>,
     /// Untimed steps before the timed ones.
@@ -136,6 +139,7 @@ impl Default for BenchConfig {
             block_sizes: DEFAULT_BLOCK_SIZES.to_vec(),
             block_sweep_n: DEFAULT_BLOCK_SWEEP_N,
             h_over_dr: vec![2.0],
+            cells_per_support: None,
             steps: None,
             warmup: 10,
             out: PathBuf::from("out/bench"),
@@ -177,11 +181,13 @@ pub struct BenchRow {
     pub mib_per_million: f64,
     /// Kernel origin: "nvcc PTX (...)" / "NVRTC (...)" on CUDA, "rayon" on the CPU.
     pub kernels: String,
+    /// Neighbour-grid cells per support radius (1 = the paper's 2h cells).
+    pub cells_per_support: u32,
 }
 
 /// The columns of `bench.csv`, in order.
 pub const CSV_HEADER: &str = "sweep,backend,device,dim,n,h_over_dr,block_size,threads,warmup,steps,dt,seconds,\
-ms_per_step,particle_steps_per_s,memory_bytes,bytes_per_particle,mib_per_million,kernels";
+ms_per_step,particle_steps_per_s,memory_bytes,bytes_per_particle,mib_per_million,kernels,cells_per_support";
 
 /// One planned point.
 #[derive(Clone, Debug)]
@@ -324,11 +330,24 @@ fn plan(cfg: &BenchConfig) -> Result<Vec<Point>> {
             hrs.push(h);
         }
     }
+    if let Some(m) = cfg.cells_per_support {
+        if m > 3 {
+            bail!("--cells-per-support {m}: must be 0 (automatic), 1 (the paper's 2h cells), 2 or 3");
+        }
+    }
+    // the scene of one point, with the grid override of the configuration
+    let scene_at = |n: u64, hr: f64, flag: &str| -> Result<Scene> {
+        let s = scene_for_dim(cfg.dim, n, hr, flag)?;
+        match cfg.cells_per_support {
+            Some(m) => s.with_overrides(&[format!("particles.cells_per_support={m}")]),
+            None => Ok(s),
+        }
+    };
     let mut points = Vec::new();
     for &be in &backends {
         for &hr in &hrs {
             for &n in &sizes {
-                let scene = scene_for_dim(cfg.dim, n, hr, "--sizes")?;
+                let scene = scene_at(n, hr, "--sizes")?;
                 if be == BackendChoice::Cpu && n > cfg.cpu_max {
                     continue;
                 }
@@ -341,7 +360,7 @@ fn plan(cfg: &BenchConfig) -> Result<Vec<Point>> {
         blocks.sort_unstable();
         blocks.dedup();
         for &hr in &hrs {
-            let scene = scene_for_dim(cfg.dim, cfg.block_sweep_n, hr, "--block-sweep-n")?;
+            let scene = scene_at(cfg.block_sweep_n, hr, "--block-sweep-n")?;
             for &b in &blocks {
                 points.push(Point {
                     sweep: "block",
@@ -434,6 +453,7 @@ fn run_point(p: &Point, cfg: &BenchConfig) -> Result<BenchRow> {
         bytes_per_particle: bpp,
         mib_per_million: bpp * 1e6 / (1u64 << 20) as f64,
         kernels: info.kernels.unwrap_or_else(|| "rayon".into()),
+        cells_per_support: crate::setup::cells_per_support(&p.scene, n as usize),
     })
 }
 
@@ -533,7 +553,7 @@ pub fn csv_text(rows: &[BenchRow]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{:e},{:.6e},{:.6e},{:.6e},{},{:.3},{:.3},{}",
+            "{},{},{},{},{},{},{},{},{},{},{:e},{:.6e},{:.6e},{:.6e},{},{:.3},{:.3},{},{}",
             r.sweep,
             r.backend,
             csv_field(&r.device),
@@ -551,7 +571,8 @@ pub fn csv_text(rows: &[BenchRow]) -> String {
             r.memory_bytes,
             r.bytes_per_particle,
             r.mib_per_million,
-            csv_field(&r.kernels)
+            csv_field(&r.kernels),
+            r.cells_per_support
         );
     }
     s
@@ -991,6 +1012,7 @@ mod tests {
             bytes_per_particle: 70.0,
             mib_per_million: 70.0 * 1e6 / 1048576.0,
             kernels: if backend == "cuda" { "NVRTC (compute_90)".into() } else { "rayon".into() },
+            cells_per_support: 1,
         };
         let mut rows = Vec::new();
         for h in [2.0, 1.3] {

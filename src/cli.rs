@@ -156,6 +156,10 @@ pub struct BenchArgs {
     /// Smoothing length over spacing, comma-separated (one size sweep each), e.g. 2,1.3.
     #[arg(long, value_delimiter = ',', default_values_t = [2.0])]
     pub h_over_dr: Vec<f64>,
+    /// Neighbour-grid cells per support radius 2h of every point: 0 (automatic by particle
+    /// count), 1 (the paper's 2h cells), 2 or 3 [default: the scene's, automatic].
+    #[arg(long)]
+    pub cells_per_support: Option<u32>,
     /// Timed steps per point (default: about 1.5 s of wall time per point, 20..=2000 steps).
     #[arg(long)]
     pub steps: Option<u64>,
@@ -979,6 +983,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         block_sizes: a.block_sizes,
         block_sweep_n: a.block_sweep_n,
         h_over_dr: a.h_over_dr,
+        cells_per_support: a.cells_per_support,
         steps: a.steps,
         warmup: a.warmup,
         out: a.out,

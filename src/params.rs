@@ -77,6 +77,12 @@ pub struct Params {
     pub clamp_negative: u32,
     /// Viscous term: 0 = Laplacian (Morris / Hu & Adams), 1 = Monaghan-Cleary-Gingold (d + 2).
     pub visc_form: u32,
+    /// Neighbour-grid cells per support radius m: the cells are at least 2h/m wide and the
+    /// search visits the (2m + 1)^(d-1) rows around a particle's cell, each clipped along x to
+    /// the support circle (m = 1: the paper's 2h cells).
+    pub cell_div: u32,
+    /// Cell size along each axis (m): 1 / inv_cell.
+    pub cell_size: [f32; 3],
 }
 
 impl Params {

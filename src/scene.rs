@@ -170,7 +170,18 @@ pub struct Particles {
     /// Single-phase scenes only.
     #[serde(default)]
     pub shifting: f64,
+    /// Neighbour-search cells per kernel support radius 2h: 0 (default) = automatic, 1, 2 or 3.
+    /// 1 is the paper's grid of 2h cells (3 x 3 cells in 2D, 3 x 3 x 3 in 3D); m > 1 sorts by
+    /// cells of 2h/m and visits the (2m + 1)^(d-1) rows of cells around a particle, each clipped
+    /// along x to the support circle, so fewer candidates fail the distance test. Automatic:
+    /// 2 from [`AUTO_FINE_GRID_MIN_N`] particles on, else 1 (docs/performance.md has the
+    /// measurements). The physics does not change, only the order of the sums.
+    #[serde(default)]
+    pub cells_per_support: u32,
 }
+
+/// Particle count from which the automatic neighbour grid uses cells of h (m = 2).
+pub const AUTO_FINE_GRID_MIN_N: usize = 65_536;
 
 fn default_h_over_dr() -> f64 {
     2.0
@@ -515,6 +526,10 @@ impl Scene {
         }
         if hr > 4.0 {
             bail!("particles.h_over_dr = {hr}: above 4 the neighbour count explodes; use 1.3 to 3");
+        }
+        let m = self.particles.cells_per_support;
+        if m > 3 {
+            bail!("particles.cells_per_support = {m}: must be 0 (automatic), 1 (the paper's 2h cells), 2 or 3");
         }
         let support = 2.0 * self.h();
         for (k, &side) in self.domain.size.iter().enumerate() {

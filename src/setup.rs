@@ -106,6 +106,17 @@ pub fn initial_velocity(scene: &Scene, x: &[f64]) -> [f64; 3] {
     }
 }
 
+/// The neighbour grid's cells per support radius of a scene of `n` particles: the scene's
+/// `particles.cells_per_support`, or when that is 0 (automatic) 2 from
+/// [`crate::scene::AUTO_FINE_GRID_MIN_N`] particles on and 1 below.
+pub fn cells_per_support(scene: &Scene, n: usize) -> u32 {
+    match scene.particles.cells_per_support {
+        0 if n >= crate::scene::AUTO_FINE_GRID_MIN_N => 2,
+        0 => 1,
+        m => m,
+    }
+}
+
 /// Build the constants struct for a validated scene.
 pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     let d = scene.dim as usize;
@@ -117,7 +128,12 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     p.dim = d as u32;
     p.n = n as u32;
     let mut ncell = [1u32; 3];
-    p.inv_cell = [1.0 / support as f32; 3];
+    // cells of at least support / m: the rows c - m ..= c + m of every axis cover the support
+    let m = cells_per_support(scene, n);
+    let cell = support / m as f64;
+    p.inv_cell = [1.0 / cell as f32; 3];
+    p.cell_size = [cell as f32; 3];
+    p.cell_div = m;
     for k in 0..d {
         let side = scene.domain.size[k];
         if side < 2.0 * support {
@@ -128,18 +144,19 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
         }
         p.box_hi[k] = side as f32;
         if scene.is_periodic(k) {
-            // cells tile the period exactly; at least 3 so the stencil never meets itself
-            let n = (side / support).floor() as u32;
-            if n < 3 {
+            // cells tile the period exactly; at least 2m + 1 so the stencil never meets itself
+            let n = (side / cell).floor() as u32;
+            if n < 2 * m + 1 {
                 bail!(
                     "domain.size[{k}] = {side} spans fewer than three kernel supports (2h = {support:.4}) on a periodic axis: enlarge the box or raise the resolution"
                 );
             }
             ncell[k] = n;
             p.inv_cell[k] = (n as f64 / side) as f32;
+            p.cell_size[k] = (side / n as f64) as f32;
             p.periodic |= 1 << k;
         } else {
-            ncell[k] = (side / support).ceil() as u32;
+            ncell[k] = (side / cell).ceil() as u32;
         }
     }
     let total = ncell.iter().map(|&c| c as u64).product::<u64>();

@@ -25,7 +25,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     (
         "unknown_key_nested.toml",
         "tests/bad/unknown_key_nested.toml: line 13, column 1: unknown field `spacing`, expected one of `resolution`, \
-         `h_over_dr`, `shifting` (remove it or fix its spelling",
+         `h_over_dr`, `shifting`, `cells_per_support` (remove it or fix its spelling",
     ),
     ("missing_time.toml", "tests/bad/missing_time.toml: missing field `time`: add it (docs/scenes.md lists every key)"),
     ("wrong_version.toml", "scene version 2 is not supported: this build reads version 1 (set version = 1)"),

@@ -109,10 +109,12 @@ fn device_memory_is_80_bytes_a_particle_plus_8_a_cell_in_2d() {
     let scene = Scene::default_cavity().with_overrides(&["particles.resolution=2048".into()]).unwrap();
     let p = sphgpu::setup::params(&scene, 2048 * 2048).unwrap();
     let (bytes, per) = sphgpu::backend::cuda::device_bytes(&p, 2048 * 2048, 2);
+    // 4M particles: the automatic grid has cells of h (2 x 2 lattice spacings)
     let cells = p.ncell_total as u64 + 1;
-    assert_eq!(cells, 512 * 512 + 1);
+    assert_eq!(p.cell_div, 2);
+    assert_eq!(cells, 1024 * 1024 + 1);
     assert_eq!(bytes, 80 * 2048 * 2048 + 8 * cells + 4 * cells.div_ceil(4096) + 1024);
-    assert_eq!(per, 81);
+    assert_eq!(per, 83);
 }
 
 #[test]

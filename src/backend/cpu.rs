@@ -83,8 +83,13 @@ impl<const D: usize> View<'_, D> {
     /// Call `f(j, r_ij, r^2, mirror_mask)` for every real neighbour and every ghost image of a
     /// neighbour within the support of particle i (i itself and its own images included).
     ///
-    /// Cells along x are contiguous in the sorted order, so each row of up to three cells is one
-    /// index range `start[first]..start[last + 1]` (3 ranges in 2D, 9 in 3D).
+    /// Cells along x are contiguous in the sorted order, so a row of cells is one index range
+    /// `start[first]..start[last + 1]`. With m cells per support the rows c - m ..= c + m of the
+    /// transverse axes are visited (3 in 2D, 9 in 3D for the paper's m = 1); a row whose cells lie
+    /// farther than the support is skipped and the others are clipped along x to the half-width
+    /// the support circle leaves there. The clipping is padded, so it removes only candidates
+    /// that would fail the distance test anyway: the same neighbours, in the same order, as the
+    /// unclipped 3^(d-1) rows of the paper when m = 1. kernels/common.cuh mirrors this loop.
     #[inline(always)]
     fn visit(&self, i: usize, mut f: impl FnMut(usize, [f32; D], f32, u32)) {
         let p = self.p;
@@ -92,44 +97,48 @@ impl<const D: usize> View<'_, D> {
         let near = p.near_walls(&xi);
         let c = cell_coord(p, &xi);
         let s2 = p.support * p.support;
-        let nrow = 3usize.pow(D as u32 - 1);
-        // x segments of a row: one range of up to three cells, or two across a periodic seam
+        let m = p.cell_div as i32;
+        let w = 2 * m + 1;
+        let nrow = w.pow(D as u32 - 1);
         let nx = p.ncell[0] as i32;
-        let mut segs = [((c[0] - 1).max(0), (c[0] + 1).min(nx - 1), 0.0f32); 2];
-        let mut nseg = 1;
-        if p.periodic & 1 != 0 {
-            let lx = p.box_hi[0] - p.box_lo[0];
-            if c[0] == 0 {
-                segs[1] = (nx - 1, nx - 1, -lx);
-                nseg = 2;
-            } else if c[0] == nx - 1 {
-                segs[1] = (0, 0, lx);
-                nseg = 2;
-            }
-        }
+        let periodic_x = p.periodic & 1 != 0;
         for o in 0..nrow {
             let mut nc = c;
             let mut shift = [0.0f32; D];
             let mut rem = o;
             let mut inside = true;
+            let mut gap2 = 0.0f32;
             for k in 1..D {
-                nc[k] += (rem % 3) as i32 - 1;
-                rem /= 3;
+                nc[k] += rem % w - m;
+                rem /= w;
                 let n = p.ncell[k] as i32;
-                let l = p.box_hi[k] - p.box_lo[k];
+                gap2 += row_gap(p, k, nc[k], xi[k]).powi(2);
                 if nc[k] < 0 || nc[k] >= n {
                     if p.periodic & (1 << k) != 0 {
-                        shift[k] = if nc[k] < 0 { -l } else { l };
+                        shift[k] = if nc[k] < 0 { -(p.box_hi[k] - p.box_lo[k]) } else { p.box_hi[k] - p.box_lo[k] };
                         nc[k] = nc[k].rem_euclid(n);
                     } else {
                         inside = false;
                     }
                 }
             }
-            if !inside {
+            if !inside || gap2 >= s2 {
                 continue;
             }
-            for &(lo, hi, sx) in &segs[..nseg] {
+            let (xlo, xhi) = row_span(p, xi[0], s2 - gap2, c[0], m);
+            // up to three x segments: the part inside the box, and across a periodic seam the
+            // wrapped cells below 0 and above nx - 1
+            let nseg = if periodic_x { 3 } else { 1 };
+            for sg in 0..nseg {
+                let lx = p.box_hi[0] - p.box_lo[0];
+                let (lo, hi, sx) = match sg {
+                    0 => (xlo.max(0), xhi.min(nx - 1), 0.0f32),
+                    1 => (xlo + nx, nx - 1, -lx),
+                    _ => (0, xhi - nx, lx),
+                };
+                if lo > hi {
+                    continue;
+                }
                 nc[0] = lo;
                 shift[0] = sx;
                 let h0 = cell_hash(p, &nc) as usize;
@@ -169,6 +178,37 @@ impl<const D: usize> View<'_, D> {
             }
         }
     }
+}
+
+/// Padding of the row clipping, as a fraction of the cell size: far above float32 rounding, so
+/// the clipping never drops a candidate the distance test would keep.
+const CLIP_PAD: f32 = 1e-4;
+
+/// Lower bound of the distance along axis k from coordinate `xk` to the particles of row `row`
+/// (an unwrapped cell index: a periodic image's row lies beyond the box). Edge rows of a walled
+/// axis reach to infinity outward, since particles on or past a wall are clamped into them.
+#[inline(always)]
+fn row_gap(p: &Params, k: usize, row: i32, xk: f32) -> f32 {
+    let cs = p.cell_size[k];
+    let n = p.ncell[k] as i32;
+    let walled = p.periodic & (1 << k) == 0;
+    let lo = p.box_lo[k] + row as f32 * cs;
+    let below = if walled && row <= 0 { 0.0 } else { lo - xk };
+    let above = if walled && row >= n - 1 { 0.0 } else { xk - (lo + cs) };
+    (below.max(above) - CLIP_PAD * cs).max(0.0)
+}
+
+/// Cells c0 - m ..= c0 + m of a row (unwrapped x indices) that meet the support half-width
+/// sqrt(hw2) around x0. On a walled axis x0 is first clamped into the box: a particle past a
+/// wall sits in the edge cell (cell_coord clamps it), and its own cell and its neighbours' must
+/// stay in the span.
+#[inline(always)]
+fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32, m: i32) -> (i32, i32) {
+    let x0 = if p.periodic & 1 == 0 { x0.max(p.box_lo[0]).min(p.box_hi[0]) } else { x0 };
+    let hw = hw2.sqrt() + CLIP_PAD * p.cell_size[0];
+    let lo = ((x0 - hw - p.box_lo[0]) * p.inv_cell[0]).floor() as i32;
+    let hi = ((x0 + hw - p.box_lo[0]) * p.inv_cell[0]).floor() as i32;
+    (lo.max(c0 - m), hi.min(c0 + m))
 }
 
 /// Harmonic mean 2 a b / (a + b) of two viscosities (Hu & Adams; physics_notes (b)).
