@@ -35,3 +35,14 @@ fn every_entry_point_exists_for_both_dimensions() {
         }
     }
 }
+
+#[test]
+fn entry_point_names_skip_attributes() {
+    let src = "extern \"C\" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) {\n\
+               extern \"C\" __global__ void density_2d(DENSITY_ARGS) {\n";
+    assert_eq!(sphgpu::backend::cuda::entry_points(src), ["forces_2d", "density_2d"]);
+    let all: Vec<String> =
+        sphgpu::backend::cuda::MODULES.iter().flat_map(|m| sphgpu::backend::cuda::entry_points(m.1)).collect();
+    assert!(all.iter().all(|n| !n.starts_with("__") && !n.is_empty()), "{all:?}");
+    assert!(all.contains(&"forces_2d".to_string()));
+}

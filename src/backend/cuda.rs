@@ -194,12 +194,9 @@ pub fn load_kernels(ctx: &Arc<CudaContext>) -> Result<Kernels> {
                     .map_err(|e| drv(e, &format!("loading module {name}")))?
             }
         };
-        for line in src.lines() {
-            if let Some(rest) = line.strip_prefix("extern \"C\" __global__ void ") {
-                let fname = rest.split('(').next().unwrap_or("").trim().to_string();
-                let f = module.load_function(&fname).map_err(|e| drv(e, &format!("loading kernel {fname}")))?;
-                funcs.insert(fname, f);
-            }
+        for fname in entry_points(src) {
+            let f = module.load_function(&fname).map_err(|e| drv(e, &format!("loading kernel {fname}")))?;
+            funcs.insert(fname, f);
         }
     }
     origins.dedup();
@@ -1084,6 +1081,21 @@ impl Drop for Cuda {
     }
 }
 
+/// The kernel names of a module: each line `extern "C" __global__ void [__attr__(...)] name(`.
+pub fn entry_points(src: &str) -> Vec<String> {
+    src.lines()
+        .filter_map(|l| l.strip_prefix("extern \"C\" __global__ void "))
+        .map(|rest| {
+            // skip attributes such as __maxnreg__(64) or __launch_bounds__(256)
+            let mut r = rest.trim_start();
+            while r.starts_with("__") && r.find('(').is_some_and(|p| r[..p].ends_with("__")) {
+                r = r.find(')').map_or("", |p| r[p + 1..].trim_start());
+            }
+            r.split('(').next().unwrap_or("").trim().to_string()
+        })
+        .collect()
+}
+
 /// Compile every kernel module with NVRTC for `arch` (e.g. "compute_80") without a GPU; returns
 /// (module, PTX length) per module. Used by the CI test that proves every .cu file compiles.
 pub fn compile_all_nvrtc(arch: &'static str) -> Result<Vec<(String, usize)>> {
@@ -1100,7 +1112,14 @@ pub fn compile_all_nvrtc(arch: &'static str) -> Result<Vec<(String, usize)>> {
         };
         let ptx = cudarc::nvrtc::compile_ptx_with_opts(nvrtc_source(src), opts)
             .with_context(|| format!("kernels/{name}.cu for {arch}"))?;
-        out.push((name.to_string(), ptx.to_src().len()));
+        let text = ptx.to_src();
+        // every entry point the loader will ask for is in the PTX under that name
+        for e in entry_points(src) {
+            if !text.contains(&format!(".entry {e}(")) {
+                bail!("kernels/{name}.cu: the loader looks for the kernel `{e}`, which the PTX for {arch} does not define");
+            }
+        }
+        out.push((name.to_string(), text.len()));
     }
     Ok(out)
 }
