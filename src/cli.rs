@@ -28,6 +28,9 @@ pub enum Command {
     /// Time steps of the cavity (2D, or the 3D cube with --dim 3) over particle counts and CUDA block
     /// sizes (the paper's performance figures); writes bench.csv, bench.json and PNG charts.
     Bench(BenchArgs),
+    /// Rewrite the generated tables of README.md and docs/*.md from the result files they name
+    /// (docs/results/); --check only reports the stale ones (exit 1).
+    Docs(DocsArgs),
 }
 
 /// Threads per block: a multiple of 32 in 32..=1024.
@@ -121,11 +124,46 @@ pub struct ValidateArgs {
     pub sets: Vec<String>,
     #[arg(short, long)]
     pub quiet: bool,
+    /// With `all`: copy every case's result files into DIR/results (as <case>-<backend>.json,
+    /// <case>-ladder-<backend>.csv, ...) and its charts into DIR/img/<case>-<backend>/, then
+    /// regenerate the tables of the docs (`sphgpu docs`), e.g. --docs docs.
+    #[arg(long, value_name = "DIR")]
+    pub docs: Option<PathBuf>,
 }
 
 /// A particle count: digits, `_` allowed as a separator (4_194_304).
 fn parse_count(s: &str) -> std::result::Result<u64, String> {
     s.replace('_', "").parse().map_err(|_| format!("`{s}` is not a whole number of particles"))
+}
+
+#[derive(Args, Debug)]
+pub struct DocsArgs {
+    /// Markdown files to regenerate [default: README.md, docs/validation.md, docs/performance.md,
+    /// docs/stability.md, those that exist].
+    pub files: Vec<PathBuf>,
+    /// Only compare: list the files whose generated tables no longer match their result files
+    /// and exit 1 if there are any.
+    #[arg(long)]
+    pub check: bool,
+}
+
+fn docs_cmd(a: DocsArgs) -> Result<()> {
+    let files: Vec<PathBuf> = if a.files.is_empty() {
+        crate::docs::DOC_FILES.iter().map(PathBuf::from).filter(|p| p.exists()).collect()
+    } else {
+        a.files
+    };
+    if files.is_empty() {
+        bail!("no Markdown files found: run `sphgpu docs` in the repository root, or name the files");
+    }
+    let changed = crate::docs::regenerate(std::path::Path::new("."), &files, a.check)?;
+    let names: Vec<String> = changed.iter().map(|p| p.display().to_string()).collect();
+    match (a.check, changed.is_empty()) {
+        (_, true) => println!("{} file(s): every generated table matches its result files", files.len()),
+        (true, false) => bail!("stale generated tables in {}: run `sphgpu docs`", names.join(", ")),
+        (false, false) => println!("rewrote the generated tables of {}", names.join(", ")),
+    }
+    Ok(())
 }
 
 #[derive(Args, Debug)]
@@ -557,10 +595,11 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
 }
 
 /// Every validation case, in the order `validate all` runs them.
-pub const ALL_CASES: [&str; 9] = [
+pub const ALL_CASES: [&str; 10] = [
     "cavity-re100",
     "taylor-green",
     "poiseuille",
+    "hydrostatic",
     "droplet",
     "cavity-re1000",
     "cavity-re10000",
@@ -668,9 +707,21 @@ fn validate_all(a: &ValidateArgs) -> Result<()> {
             if pass { "pass" } else { "FAIL" },
             if pass { String::new() } else { format!(": {note}") }
         );
+        if let Some(d) = &a.docs {
+            // a case that failed its bound still wrote its records: they go into the docs too
+            let copied = record_into_docs(c, &base.join(c), &backend_tag(a), d)?;
+            println!("== {c}: {copied} result files copied into {}", d.display());
+        }
         rows.push(
             serde_json::json!({"case": c, "pass": pass, "wall_seconds": secs, "note": note, "folder": base.join(c)}),
         );
+    }
+    if let Some(d) = &a.docs {
+        let root = d.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+        let files: Vec<PathBuf> =
+            crate::docs::DOC_FILES.iter().map(PathBuf::from).filter(|p| root.join(p).exists()).collect();
+        let changed = crate::docs::regenerate(root, &files, false)?;
+        println!("regenerated the tables of {} doc file(s), {} changed", files.len(), changed.len());
     }
     let mut md = String::from("| case | result | wall time (s) | note |\n|---|---|---|---|\n");
     for r in &rows {
@@ -691,6 +742,50 @@ fn validate_all(a: &ValidateArgs) -> Result<()> {
         bail!("{} of {} validation cases failed: {}", failed.len(), rows.len(), failed.join(", "));
     }
     Ok(())
+}
+
+/// "cpu" or "cuda": the backend `--backend` resolves to on this machine.
+fn backend_tag(a: &ValidateArgs) -> String {
+    match a.common.backend {
+        BackendChoice::Cpu => "cpu".into(),
+        BackendChoice::Cuda => "cuda".into(),
+        BackendChoice::Auto if crate::backend::cuda::device_available() => "cuda".into(),
+        BackendChoice::Auto => "cpu".into(),
+    }
+}
+
+/// Copy the result files of one validation case (folder `dir`) into `docs`/results under the
+/// names the docs' generated tables read, and its PNG charts into `docs`/img/<case>-<tag>/.
+/// Returns the number of files copied.
+fn record_into_docs(case: &str, dir: &std::path::Path, tag: &str, docs: &std::path::Path) -> Result<usize> {
+    let results = docs.join("results");
+    let img = docs.join("img").join(format!("{case}-{tag}"));
+    std::fs::create_dir_all(&results).with_context(|| format!("creating {}", results.display()))?;
+    let pairs = [
+        ("validation.json".to_string(), format!("{case}-{tag}.json")),
+        (format!("{case}.json"), format!("{case}-{tag}.json")),
+        ("ladder.csv".to_string(), format!("{case}-ladder-{tag}.csv")),
+        ("droplet_sweep.csv".to_string(), format!("{case}-sweep-{tag}.csv")),
+    ];
+    let mut n = 0;
+    for (from, to) in pairs {
+        let src = dir.join(&from);
+        if src.is_file() {
+            std::fs::copy(&src, results.join(&to)).with_context(|| format!("copying {}", src.display()))?;
+            n += 1;
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.extension().is_some_and(|x| x == "png") {
+                std::fs::create_dir_all(&img).with_context(|| format!("creating {}", img.display()))?;
+                std::fs::copy(&p, img.join(e.file_name())).with_context(|| format!("copying {}", p.display()))?;
+                n += 1;
+            }
+        }
+    }
+    Ok(n)
 }
 
 /// A resolution ladder of one cavity case: each rung is a full validation run (its own folder);
@@ -1029,6 +1124,7 @@ where
         Command::Stability(a) => stability_cmd(a),
         Command::Info(c) => info_cmd(c),
         Command::Bench(a) => bench_cmd(a),
+        Command::Docs(a) => docs_cmd(a),
     }
 }
 

@@ -16,6 +16,7 @@
 pub mod backend;
 pub mod bench;
 pub mod cli;
+pub mod docs;
 pub mod output;
 pub mod params;
 pub mod physics;
