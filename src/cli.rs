@@ -31,7 +31,38 @@ pub enum Command {
     /// Rewrite the generated tables of README.md and docs/*.md from the result files they name
     /// (docs/results/); --check only reports the stale ones (exit 1).
     Docs(DocsArgs),
+    // ---- MPI (issue #7; src/mpi/): `mpirun -n N sphgpu mpi-run SCENE`, only with --features mpi ----
+    /// Run a scene decomposed into slabs over MPI ranks: `mpirun -n N sphgpu mpi-run [SCENE]` (see docs/mpi.md).
+    #[cfg(feature = "mpi")]
+    MpiRun(crate::mpi::MpiRunArgs),
+    /// Not in this build: needs `--features mpi`.
+    #[cfg(not(feature = "mpi"))]
+    #[command(hide = true)]
+    MpiRun(NoMpiArgs),
+    // ---- end MPI ----
 }
+
+// ---- MPI (issue #7): the subcommand's entry; without the feature a clear error ----
+#[cfg(feature = "mpi")]
+fn mpi_run_cmd(a: crate::mpi::MpiRunArgs) -> Result<()> {
+    crate::mpi::run_cmd(a)
+}
+
+/// Whatever follows `mpi-run` in a build without MPI.
+#[cfg(not(feature = "mpi"))]
+#[derive(Args, Debug)]
+pub struct NoMpiArgs {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    pub rest: Vec<String>,
+}
+
+#[cfg(not(feature = "mpi"))]
+fn mpi_run_cmd(_: NoMpiArgs) -> Result<()> {
+    bail!(
+        "this sphgpu was built without MPI: rebuild with `cargo build --release --features mpi` (needs OpenMPI and libclang, see README.md, section MPI)"
+    )
+}
+// ---- end MPI ----
 
 /// Threads per block: a multiple of 32 in 32..=1024.
 fn parse_block_size(s: &str) -> std::result::Result<u32, String> {
@@ -1125,6 +1156,7 @@ where
         Command::Info(c) => info_cmd(c),
         Command::Bench(a) => bench_cmd(a),
         Command::Docs(a) => docs_cmd(a),
+        Command::MpiRun(a) => mpi_run_cmd(a), // MPI (issue #7)
     }
 }
 

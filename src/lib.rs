@@ -17,6 +17,8 @@ pub mod backend;
 pub mod bench;
 pub mod cli;
 pub mod docs;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod output;
 pub mod params;
 pub mod physics;

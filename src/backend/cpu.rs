@@ -862,6 +862,37 @@ impl<const D: usize> Backend for Cpu<D> {
         self.grid_valid = false;
         Ok(())
     }
+    fn reload(&mut self, c: &super::Checkpoint) -> Result<()> {
+        let n = c.id.len();
+        c.check(n, D, self.p.nphase > 1, self.p.shift_a > 0.0)?;
+        if n != self.x.len() {
+            let st_on = self.p.st_coef > 0.0;
+            for v in [&mut self.x, &mut self.v, &mut self.a, &mut self.x_tmp, &mut self.v_tmp] {
+                v.resize(n, [0.0; D]);
+            }
+            for v in [&mut self.sigma, &mut self.pres] {
+                v.resize(n, 0.0);
+            }
+            self.pterm.resize(n, [0.0; 2]);
+            for v in [&mut self.id, &mut self.id_tmp, &mut self.hash] {
+                v.resize(n, 0);
+            }
+            self.keys.resize(n, 0);
+            if self.p.nphase > 1 {
+                self.phase.resize(n, 0);
+                self.phase_tmp.resize(n, 0);
+            }
+            if self.p.shift_a > 0.0 {
+                self.shift.resize(n, [0.0; D]);
+            }
+            if st_on {
+                self.gradc.resize(n, [0.0; D]);
+                self.kappa.resize(n, 0.0);
+            }
+            self.p.n = n as u32;
+        }
+        self.restore(c)
+    }
     fn memory_bytes(&self) -> u64 {
         let n = self.x.len() as u64;
         let d = D as u64;

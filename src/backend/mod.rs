@@ -223,6 +223,14 @@ pub trait Backend {
     fn checkpoint(&mut self) -> Result<Checkpoint>;
     /// Continue from a checkpoint of a backend built for the same scene.
     fn restore(&mut self, c: &Checkpoint) -> Result<()>;
+    /// Like [`Backend::restore`], but the checkpoint may hold any number of particles (the MPI
+    /// driver: particles migrate between ranks and halos change every step). Backends that cannot
+    /// resize in place return an error; the caller then rebuilds the backend with
+    /// [`create`] and [`Backend::restore`]s it.
+    fn reload(&mut self, c: &Checkpoint) -> Result<()> {
+        let _ = c;
+        anyhow::bail!("the {} backend cannot change its particle count in place: rebuild it", self.info().kind)
+    }
 }
 
 /// The integrator state of a run: positions, velocities and accelerations in the backend's

@@ -86,6 +86,28 @@ pub fn write_pvd(path: &Path, frames: &[(f64, String)]) -> Result<()> {
     write_atomic(path, out.as_bytes())
 }
 
+/// Write a .pvtu that joins the .vtu `pieces` (one per MPI rank, same folder) into one data set.
+pub fn write_pvtu(path: &Path, pieces: &[String]) -> Result<()> {
+    let mut out = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt32\">\n  <PUnstructuredGrid GhostLevel=\"0\">\n    <PPointData Scalars=\"density\" Vectors=\"velocity\">\n",
+    );
+    for (name, ty, nc) in [
+        ("velocity", "Float32", 3),
+        ("density", "Float32", 1),
+        ("pressure", "Float32", 1),
+        ("phase", "UInt32", 1),
+        ("id", "UInt32", 1),
+    ] {
+        let _ = writeln!(out, "      <PDataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{nc}\"/>");
+    }
+    out.push_str("    </PPointData>\n    <PPoints>\n      <PDataArray type=\"Float32\" Name=\"Points\" NumberOfComponents=\"3\"/>\n    </PPoints>\n");
+    for p in pieces {
+        let _ = writeln!(out, "    <Piece Source=\"{p}\"/>");
+    }
+    out.push_str("  </PUnstructuredGrid>\n</VTKFile>\n");
+    write_atomic(path, out.as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -75,7 +75,7 @@ pub fn stepping(scene: &Scene) -> Stepping {
 }
 
 /// Reject a fixed time step above the stability limits before running.
-fn check_fixed_dt(scene: &Scene) -> Result<()> {
+pub fn check_fixed_dt(scene: &Scene) -> Result<()> {
     if scene.time.dt <= 0.0 || scene.time.unchecked_dt {
         return Ok(());
     }
