@@ -4,7 +4,7 @@
 set -eu
 rm -rf .gpu && mkdir -p .gpu
 cp target/release/sphgpu .gpu/
-for t in cavity parity params_layout droplet analytic checkpoint watchdog three_d cavity3d dambreak; do
+for t in cavity parity params_layout droplet analytic checkpoint watchdog three_d cavity3d dambreak grid; do
   f=$(cargo test --release --no-run --message-format=json 2>/dev/null | python3 -c "
 import json,sys
 for l in sys.stdin:
