@@ -134,6 +134,25 @@ __device__ __forceinline__ float twice_wall_vel(const Params& P, unsigned s, int
     return cnt ? u * (2.0f / (float)cnt) : 0.0f;
 }
 
+// f for each image of neighbour j (at xj, already shifted across periodic seams) through the
+// walls in `near` (every valid subset: faces, edges, corners) that lies within the support.
+template <int D, typename F>
+__device__ __forceinline__ void visit_images(const Params& P, const float* xi, const float* xj, unsigned near,
+                                             float s2, unsigned j, F& f) {
+    for (unsigned s = near; s != 0; s = (s - 1) & near) {
+        if (!valid_mirror(s)) continue;
+        float y[D], ri[D];
+        mirror<D>(P, xj, s, y);
+        float ri2 = 0.0f;
+#pragma unroll
+        for (int k = 0; k < D; ++k) {
+            ri[k] = xi[k] - y[k];
+            ri2 += ri[k] * ri[k];
+        }
+        if (ri2 < s2) f(j, ri, ri2, s);
+    }
+}
+
 // Lower bound of the distance along axis k from xk to the particles of row `row` (an unwrapped
 // cell index); edge rows of a walled axis reach to infinity outward (particles on a wall are
 // clamped into them). Padded by CLIP_PAD cells. Mirrors row_gap in src/backend/cpu.rs.
@@ -215,20 +234,7 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
                 }
                 if (r2 < s2) {
                     f(j, r, r2, 0u);
-                    if (near) {
-                        for (unsigned s = near; s != 0; s = (s - 1) & near) {
-                            if (!valid_mirror(s)) continue;
-                            float y[D], ri[D];
-                            mirror<D>(P, xj, s, y);
-                            float ri2 = 0.0f;
-#pragma unroll
-                            for (int k = 0; k < D; ++k) {
-                                ri[k] = xi[k] - y[k];
-                                ri2 += ri[k] * ri[k];
-                            }
-                            if (ri2 < s2) f(j, ri, ri2, s);
-                        }
-                    }
+                    if (near) visit_images<D>(P, xi, xj, near, s2, j, f);
                 }
             }
         }

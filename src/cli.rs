@@ -86,15 +86,12 @@ pub struct CommonArgs {
     pub threads: Option<usize>,
 }
 
-#[derive(Args, Debug)]
-pub struct RunArgs {
-    /// Scene file (TOML); see cases/ and docs/scenes.md.
+/// The scene of a run: a file (or the built-in cavity) and the overrides of the command line
+/// (`run` and `mpi-run`).
+#[derive(Args, Debug, Clone)]
+pub struct SceneArgs {
+    /// Scene file (TOML); see cases/ and docs/scenes.md (default: the built-in cavity).
     pub scene: Option<PathBuf>,
-    #[command(flatten)]
-    pub common: CommonArgs,
-    /// Output folder (default: out/<scene name>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
     /// Override a scene value by its dotted key path, e.g. --set eos.sound_speed=20 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
@@ -104,6 +101,40 @@ pub struct RunArgs {
     /// Shortcut for --set time.dt=SECONDS (0 = adaptive).
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub dt: Option<f64>,
+}
+
+impl SceneArgs {
+    /// The --set list with the --t-end and --dt shortcuts appended.
+    pub fn overrides(&self) -> Vec<String> {
+        let mut sets = self.sets.clone();
+        if let Some(t) = self.t_end {
+            sets.push(format!("time.t_end={t}"));
+        }
+        if let Some(dt) = self.dt {
+            sets.push(format!("time.dt={dt}"));
+        }
+        sets
+    }
+
+    /// The scene file (or the built-in cavity) with the overrides applied.
+    pub fn load(&self) -> Result<Scene> {
+        let base = match &self.scene {
+            Some(p) => Scene::load(p)?,
+            None => Scene::default_cavity(),
+        };
+        base.with_overrides(&self.overrides())
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub input: SceneArgs,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Output folder (default: out/<scene name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// No progress bar or summary.
     #[arg(short, long)]
     pub quiet: bool,
@@ -403,7 +434,7 @@ fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
 
 fn run_cmd(a: RunArgs) -> Result<()> {
     let mut resume = None;
-    let base = match (&a.scene, &a.resume) {
+    let base = match (&a.input.scene, &a.resume) {
         (Some(_), Some(_)) => bail!("give a scene or --resume DIR, not both: a checkpoint carries its scene"),
         (_, Some(dir)) => {
             let (c, meta) = crate::output::checkpoint::read(&dir.join("checkpoint.bin"))?;
@@ -417,14 +448,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     if !(a.checkpoint_every >= 0.0 && a.checkpoint_every.is_finite()) {
         bail!("--checkpoint-every {}: give a simulated time >= 0 (s)", a.checkpoint_every);
     }
-    let mut sets = a.sets.clone();
-    if let Some(t) = a.t_end {
-        sets.push(format!("time.t_end={t}"));
-    }
-    if let Some(dt) = a.dt {
-        sets.push(format!("time.dt={dt}"));
-    }
-    let scene = base.with_overrides(&sets)?;
+    let scene = base.with_overrides(&a.input.overrides())?;
     let out = match (&a.resume, &a.out) {
         (Some(dir), None) => dir.clone(),
         (_, Some(o)) => o.clone(),
@@ -1173,5 +1197,28 @@ pub fn main() -> std::process::ExitCode {
             eprintln!("error: {msg}");
             std::process::ExitCode::from(1)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_case_folder_lands_under_the_names_the_docs_tables_read() {
+        let root = std::env::temp_dir().join(format!("sphgpu-record-{}", std::process::id()));
+        let case = root.join("out").join("cavity-re100");
+        std::fs::create_dir_all(case.join("rung_32")).unwrap();
+        std::fs::write(case.join("validation.json"), "{}").unwrap();
+        std::fs::write(case.join("ladder.csv"), "resolution\n32\n").unwrap();
+        std::fs::write(case.join("profiles.png"), [0u8; 4]).unwrap();
+        std::fs::write(case.join("rung_32").join("field.png"), [0u8; 4]).unwrap(); // not copied
+        let docs = root.join("docs");
+        assert_eq!(record_into_docs("cavity-re100", &case, "cuda", &docs).unwrap(), 3);
+        assert!(docs.join("results/cavity-re100-cuda.json").is_file());
+        assert!(docs.join("results/cavity-re100-ladder-cuda.csv").is_file());
+        assert!(docs.join("img/cavity-re100-cuda/profiles.png").is_file());
+        assert!(!docs.join("img/cavity-re100-cuda/field.png").exists());
+        std::fs::remove_dir_all(&root).ok();
     }
 }

@@ -33,22 +33,13 @@ use std::time::{Duration, Instant};
 /// `sphgpu mpi-run`: the options of `sphgpu run` that make sense per rank, plus the balancer's.
 #[derive(clap::Args, Debug)]
 pub struct MpiRunArgs {
-    /// Scene file (TOML); see cases/ and docs/scenes.md (default: the built-in cavity).
-    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub input: crate::cli::SceneArgs,
     #[command(flatten)]
     pub common: crate::cli::CommonArgs,
     /// Output folder (default: out/<scene name>_mpi).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Override a scene value by its dotted key path (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// Shortcut for --set time.t_end=SECONDS.
-    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
-    pub t_end: Option<f64>,
-    /// Shortcut for --set time.dt=SECONDS (0 = adaptive).
-    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
-    pub dt: Option<f64>,
     /// No progress or summary lines.
     #[arg(short, long)]
     pub quiet: bool,
@@ -288,18 +279,7 @@ struct Rank<'a> {
 }
 
 fn scene_of(a: &MpiRunArgs) -> Result<Scene> {
-    let base = match &a.scene {
-        Some(p) => Scene::load(p)?,
-        None => Scene::default_cavity(),
-    };
-    let mut sets = a.sets.clone();
-    if let Some(t) = a.t_end {
-        sets.push(format!("time.t_end={t}"));
-    }
-    if let Some(dt) = a.dt {
-        sets.push(format!("time.dt={dt}"));
-    }
-    base.with_overrides(&sets)
+    a.input.load()
 }
 
 fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
