@@ -499,17 +499,18 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     };
     let mut results = Vec::new();
     println!(
-        "sigma    N      T_sph (s)  T_visc (s)  error    T_Lamb (s)  vs Lamb  decay/visc  gas in  drop out  wall s"
+        "sigma    N      T_sph (s)  T_visc (s)  error    spread   T_Lamb (s)  vs Lamb  decay/visc  gas in  drop out  wall s"
     );
     for (k, &sg) in sigmas.iter().enumerate() {
         let r = droplet::run_with(sg, res, periods, &a.sets, &opts, k == sigmas.len() / 2)?;
         println!(
-            "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
+            "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
             sg,
             r.particles,
             r.period_sph,
             r.period_viscous,
             r.rel_error_viscous,
+            r.window_spread,
             r.period_lamb,
             r.rel_error,
             r.decay_rate / r.decay_rate_viscous,
@@ -528,10 +529,14 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     }
     droplet::write_outputs(&out, &results)?;
     let worst = results.iter().map(|r| r.rel_error_viscous.abs()).fold(0.0, f64::max);
+    let spread = results.iter().map(|r| r.window_spread).fold(0.0, f64::max);
     println!(
-        "worst period error against the viscous mode {:.2}% (bound {:.0}%); output in {}",
+        "worst period error against the viscous mode {:.2}% (bound {:.0}%); the fitted period moves by up to {:.1}% \
+         with the fit's start{}; output in {}",
         100.0 * worst,
         100.0 * DROPLET_BOUND,
+        100.0 * spread,
+        if spread > DROPLET_BOUND { " (more than the bound: the error figure is inconclusive)" } else { "" },
         out.display()
     );
     if worst > DROPLET_BOUND {

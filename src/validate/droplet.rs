@@ -34,6 +34,9 @@ pub const CA2_OVER_WE: f64 = 0.055;
 pub const SWEEP: [f64; 5] = [0.25, 0.5, 1.0, 2.0, 4.0];
 /// The period fit skips the first quarter Lamb period, the non-modal start of the eq. 18 field.
 pub const FIT_START: f64 = 0.25;
+/// Further fit starts (in Lamb periods) whose periods give [`DropletResult::window_spread`]: how
+/// much the period depends on how much of the start-up transient the fit sees.
+pub const FIT_STARTS_SPREAD: [f64; 2] = [0.5, 0.75];
 
 /// Lamb's mode-2 period (s) of a 2D drop: 2 pi sqrt(R^3 (rho_D + rho_G) / (6 sigma)).
 pub fn lamb_period(r: f64, rho_d: f64, rho_g: f64, sigma: f64) -> f64 {
@@ -358,6 +361,11 @@ pub struct DropletResult {
     pub period_viscous: f64,
     /// (T_sph - T_viscous) / T_viscous: what the validation bounds.
     pub rel_error_viscous: f64,
+    /// Range of the fitted period over the fit starts [`FIT_START`] and [`FIT_STARTS_SPREAD`]
+    /// (max - min) / T_viscous: an error estimate of the period itself. A strongly damped mode
+    /// (this case's amplitude falls to 15% in a period) leaves few cycles above the particle
+    /// noise, and a spread above the bound makes the error figure inconclusive.
+    pub window_spread: f64,
     /// Fitted amplitude decay rate gamma of the deformation (1/s).
     pub decay_rate: f64,
     /// Decay rate of the viscous normal mode (1/s).
@@ -421,6 +429,14 @@ pub fn run_with(
     let Some((period, decay)) = fit_damped(&t, &dd, FIT_START * t_lamb, 2.0 * std::f64::consts::PI / t_lamb) else {
         bail!("droplet sigma = {sigma}: no damped oscillation fits the deformation over {periods} periods");
     };
+    let mut periods_fitted = vec![period];
+    for f in FIT_STARTS_SPREAD {
+        if let Some((p, _)) = fit_damped(&t, &dd, f * t_lamb, 2.0 * std::f64::consts::PI / t_lamb) {
+            periods_fitted.push(p);
+        }
+    }
+    let spread = periods_fitted.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+        - periods_fitted.iter().fold(f64::INFINITY, |a, &b| a.min(b));
     let last = &res.last;
     let sh = shape(last, 1);
     let (gas_in, drop_out) = mixing(last, &sh, 1, 1.5 * dr);
@@ -434,6 +450,7 @@ pub fn run_with(
         rel_error: (period - t_lamb) / t_lamb,
         period_viscous: t_visc,
         rel_error_viscous: (period - t_visc) / t_visc,
+        window_spread: spread / t_visc,
         decay_rate: decay,
         decay_rate_viscous: visc_decay,
         gas_inside_drop: gas_in,
@@ -466,6 +483,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 r.drop_particles_outside as f64,
                 r.particles as f64,
                 r.wall_seconds,
+                r.window_spread,
             ]
         })
         .collect();
@@ -485,6 +503,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 "drop_outside",
                 "particles",
                 "wall_s",
+                "window_spread",
             ],
             &rows,
         )
