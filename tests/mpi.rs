@@ -3,7 +3,7 @@
 //! steps, conserves particle count and mass, and a rank that dies or hangs stops the job with an
 //! error within a bounded time.
 //!
-//! These tests need OpenMPI's `mpirun` (scripts/test installs it); without it they fail, they do
+//! These tests need OpenMPI's `mpirun` (.ci/run installs it); without it they fail, they do
 //! not skip.
 #![cfg(feature = "mpi")]
 
@@ -44,7 +44,7 @@ fn mpirun(n: usize, args: &[String], env: &[(&str, &str)], limit: Duration) -> (
     let probe = Command::new("mpirun").arg("--version").output();
     assert!(
         probe.as_ref().is_ok_and(|o| o.status.success()),
-        "`mpirun` is not available: install OpenMPI (apt-get install openmpi-bin libopenmpi-dev) or run scripts/test"
+        "`mpirun` is not available: install OpenMPI (apt-get install openmpi-bin libopenmpi-dev), as .ci/run does"
     );
     let mut c = Command::new("timeout");
     c.arg(format!("{}", limit.as_secs()))
