@@ -806,11 +806,9 @@ fn validate_all(a: &ValidateArgs) -> Result<()> {
 
 /// "cpu" or "cuda": the backend `--backend` resolves to on this machine.
 fn backend_tag(a: &ValidateArgs) -> String {
-    match a.common.backend {
-        BackendChoice::Cpu => "cpu".into(),
+    match a.common.backend.resolve() {
         BackendChoice::Cuda => "cuda".into(),
-        BackendChoice::Auto if crate::backend::cuda::device_available() => "cuda".into(),
-        BackendChoice::Auto => "cpu".into(),
+        _ => "cpu".into(),
     }
 }
 

@@ -12,7 +12,7 @@
 
 use super::{Backend, BackendInfo, Counters, Diagnostics, NeighbourExtreme, Snapshot, Stepping};
 use crate::params::Params;
-use crate::physics::{eos, kernel, timestep};
+use crate::physics::{eos, kernel};
 use crate::setup::ParticleSet;
 use anyhow::{bail, Result};
 use rayon::prelude::*;
@@ -723,17 +723,8 @@ impl<const D: usize> Cpu<D> {
                 (u2, a2)
             })
             .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
-        let nu = (0..self.p.nphase as usize).map(|i| self.p.mu[i] / self.p.rho0[i]).fold(0.0f32, f32::max);
-        let c = timestep::candidates(
-            &self.st.limits,
-            self.p.h as f64,
-            self.st.c0,
-            (u2 as f64).sqrt(),
-            nu as f64,
-            (a2 as f64).sqrt(),
-        );
         self.counters.reductions += t0.elapsed();
-        c.min().min(self.st.dt_surface)
+        self.st.dt_from(&self.p, u2, a2)
     }
 
     /// One kick-drift-kick step of length dt.

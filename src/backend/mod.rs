@@ -201,6 +201,26 @@ pub struct Stepping {
     pub dt_surface: f64,
 }
 
+impl Stepping {
+    /// The next step: the fixed one, or the adaptive limits for the largest |v|^2 and |a|^2 of
+    /// the particles (what kernels/common.cuh's finish_step computes on the GPU).
+    pub fn dt_from(&self, p: &Params, u2max: f32, a2max: f32) -> f64 {
+        if self.dt_fixed > 0.0 {
+            return self.dt_fixed;
+        }
+        let nu = (0..p.nphase as usize).map(|i| p.mu[i] / p.rho0[i]).fold(0.0f32, f32::max);
+        let c = crate::physics::timestep::candidates(
+            &self.limits,
+            p.h as f64,
+            self.c0,
+            (u2max as f64).sqrt(),
+            nu as f64,
+            (a2max as f64).sqrt(),
+        );
+        c.min().min(self.dt_surface)
+    }
+}
+
 /// One solver backend: owns the particle state and advances it.
 pub trait Backend {
     fn info(&self) -> BackendInfo;
@@ -284,6 +304,18 @@ pub enum BackendChoice {
     Cuda,
 }
 
+impl BackendChoice {
+    /// The backend this choice runs on this machine: `Auto` becomes CUDA when a device is
+    /// usable, else the CPU.
+    pub fn resolve(self) -> BackendChoice {
+        match self {
+            BackendChoice::Auto if cuda::device_available() => BackendChoice::Cuda,
+            BackendChoice::Auto => BackendChoice::Cpu,
+            other => other,
+        }
+    }
+}
+
 /// Options that reach the backend constructor.
 #[derive(Clone, Copy, Debug)]
 pub struct BackendOptions {
@@ -310,15 +342,8 @@ pub fn create(
     set: &ParticleSet,
     stepping: Stepping,
 ) -> Result<Box<dyn Backend>> {
-    match opts.choice {
-        BackendChoice::Cpu => cpu::create(params, set, stepping),
+    match opts.choice.resolve() {
         BackendChoice::Cuda => cuda::create(params, set, stepping, opts),
-        BackendChoice::Auto => {
-            if cuda::device_available() {
-                cuda::create(params, set, stepping, opts)
-            } else {
-                cpu::create(params, set, stepping)
-            }
-        }
+        _ => cpu::create(params, set, stepping),
     }
 }

@@ -19,7 +19,6 @@ pub mod decomp;
 use crate::backend::{self, Backend, BackendChoice, BackendOptions, Checkpoint, Diagnostics, Snapshot};
 use crate::output::{self, csv, vtk};
 use crate::params::Params;
-use crate::physics::timestep;
 use crate::scene::Scene;
 use crate::setup::{self, ParticleSet};
 use crate::solver::{self, watchdog};
@@ -533,16 +532,10 @@ impl Rank<'_> {
                 output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())
                     .or_fail(self.comm);
             }
-            if self.scene.time.steady_tol > 0.0 && d.kinetic_energy > 0.0 {
-                let rate = ((d.kinetic_energy - prev.kinetic_energy) / (d.t - prev.t)).abs() / d.kinetic_energy;
-                if rate < self.scene.time.steady_tol {
-                    steady = true;
-                    stop_reason = format!(
-                        "steady state: |dE/dt|/E = {rate:.2e} 1/s < {:.1e} at t = {:.4} s",
-                        self.scene.time.steady_tol, d.t
-                    );
-                    break;
-                }
+            if let Some(why) = solver::steady_state(&self.scene, &prev, &d) {
+                steady = true;
+                stop_reason = why;
+                break;
             }
         }
         let wall = wall0.elapsed().as_secs_f64();
@@ -669,21 +662,7 @@ impl Rank<'_> {
         }
         let g = self.comm.all_reduce("time-step reduction", &[u2 as f64, a2 as f64], &[Op::Max, Op::Max]);
         let (u2, a2) = (g[0] as f32, g[1] as f32);
-        let dt = if self.stepping.dt_fixed > 0.0 {
-            self.stepping.dt_fixed
-        } else {
-            let p = &self.params;
-            let nu = (0..p.nphase as usize).map(|i| p.mu[i] / p.rho0[i]).fold(0.0f32, f32::max);
-            let c = timestep::candidates(
-                &self.stepping.limits,
-                p.h as f64,
-                self.stepping.c0,
-                (u2 as f64).sqrt(),
-                nu as f64,
-                (a2 as f64).sqrt(),
-            );
-            c.min().min(self.stepping.dt_surface)
-        };
+        let dt = self.stepping.dt_from(&self.params, u2, a2);
         // the halo holds every particle that can interact within one step only if none moves
         // further than the skin
         let shift_cap = if self.shifting { 0.1 * self.params.h as f64 } else { 0.0 };
@@ -724,17 +703,8 @@ impl Rank<'_> {
                 self.owned[self.own.id[i] as usize] = false;
             }
             let (bl, br) = (self.own.pack(&left), self.own.pack(&right));
-            let mut sends: Vec<(i32, i32, &[u32])> = Vec::new();
-            let mut recvs = Vec::new();
-            if let Some(l) = nl {
-                sends.push((l as i32, tag::MIGRATE_LEFT, &bl));
-                recvs.push((l as i32, tag::MIGRATE_RIGHT));
-            }
-            if let Some(rt) = nr {
-                sends.push((rt as i32, tag::MIGRATE_RIGHT, &br));
-                recvs.push((rt as i32, tag::MIGRATE_LEFT));
-            }
-            let got = self.comm.exchange::<u32>("particle migration", &sends, &recvs);
+            let got =
+                self.swap_with_neighbours("particle migration", (tag::MIGRATE_LEFT, tag::MIGRATE_RIGHT), &bl, &br);
             for buf in &got {
                 keep.unpack(buf).or_fail(self.comm);
             }
@@ -744,6 +714,24 @@ impl Rank<'_> {
             self.own = keep;
         }
         self.migrate_rounds = 1;
+    }
+
+    /// Send `bl` to the left neighbour and `br` to the right one, tagged `tags.0` and `tags.1`
+    /// (the direction of travel), and receive what each neighbour sends this way: the pairwise
+    /// exchange of the migration and of the halos.
+    fn swap_with_neighbours(&mut self, what: &str, tags: (i32, i32), bl: &[u32], br: &[u32]) -> Vec<Vec<u32>> {
+        let (nl, nr) = self.slabs.neighbours(self.comm.rank as usize);
+        let mut sends: Vec<(i32, i32, &[u32])> = Vec::new();
+        let mut recvs = Vec::new();
+        if let Some(l) = nl {
+            sends.push((l as i32, tags.0, bl));
+            recvs.push((l as i32, tags.1));
+        }
+        if let Some(r) = nr {
+            sends.push((r as i32, tags.1, br));
+            recvs.push((r as i32, tags.0));
+        }
+        self.comm.exchange::<u32>(what, &sends, &recvs)
     }
 
     /// Copies of the own particles within the halo width of each slab face, to the neighbour
@@ -768,17 +756,7 @@ impl Rank<'_> {
             }
         }
         let (bl, br) = (self.own.pack(&left), self.own.pack(&right));
-        let mut sends: Vec<(i32, i32, &[u32])> = Vec::new();
-        let mut recvs = Vec::new();
-        if let Some(l) = nl {
-            sends.push((l as i32, tag::HALO_LEFT, &bl));
-            recvs.push((l as i32, tag::HALO_RIGHT));
-        }
-        if let Some(rt) = nr {
-            sends.push((rt as i32, tag::HALO_RIGHT, &br));
-            recvs.push((rt as i32, tag::HALO_LEFT));
-        }
-        let got = self.comm.exchange::<u32>("halo exchange", &sends, &recvs);
+        let got = self.swap_with_neighbours("halo exchange", (tag::HALO_LEFT, tag::HALO_RIGHT), &bl, &br);
         let stamp = self.step + 1;
         let mut all = Parts::new(d, self.shifting);
         for buf in &got {

@@ -74,6 +74,18 @@ pub fn stepping(scene: &Scene) -> Stepping {
     }
 }
 
+/// The steady-state test between two outputs: Some(the stop reason) when the relative rate of
+/// change of the kinetic energy, |dE/dt| / E, fell below the scene's `time.steady_tol`.
+pub fn steady_state(scene: &Scene, prev: &Diagnostics, d: &Diagnostics) -> Option<String> {
+    if !(scene.time.steady_tol > 0.0 && d.kinetic_energy > 0.0) {
+        return None;
+    }
+    let rate = ((d.kinetic_energy - prev.kinetic_energy) / (d.t - prev.t)).abs() / d.kinetic_energy;
+    (rate < scene.time.steady_tol).then(|| {
+        format!("steady state: |dE/dt|/E = {rate:.2e} 1/s < {:.1e} at t = {:.4} s", scene.time.steady_tol, d.t)
+    })
+}
+
 /// Reject a fixed time step above the stability limits before running.
 pub fn check_fixed_dt(scene: &Scene) -> Result<()> {
     if scene.time.dt <= 0.0 || scene.time.unchecked_dt {
@@ -311,16 +323,10 @@ pub fn run_observed(
             b.set_position((1000.0 * d.t / t_end) as u64);
             b.set_message(format!("{:.4}/{:.4} s, {:.0} steps/s", d.t, t_end, sps));
         }
-        if scene.time.steady_tol > 0.0 && d.kinetic_energy > 0.0 {
-            let rate = ((d.kinetic_energy - prev.kinetic_energy) / (d.t - prev.t)).abs() / d.kinetic_energy;
-            if rate < scene.time.steady_tol {
-                steady = true;
-                stop_reason = format!(
-                    "steady state: |dE/dt|/E = {rate:.2e} 1/s < {:.1e} at t = {:.4} s",
-                    scene.time.steady_tol, d.t
-                );
-                break;
-            }
+        if let Some(why) = steady_state(scene, &prev, &d) {
+            steady = true;
+            stop_reason = why;
+            break;
         }
     }
     if let Some(b) = bar {
