@@ -157,9 +157,9 @@ __device__ __forceinline__ void visit_images(const Params& P, const float* xi, c
 // cell index); edge rows of a walled axis reach to infinity outward (particles on a wall are
 // clamped into them). Padded by CLIP_PAD cells. Mirrors row_gap in src/backend/cpu.rs.
 #define CLIP_PAD 1e-4f
-__device__ __forceinline__ float row_gap(const Params& P, int k, int row, float xk) {
+__device__ __forceinline__ float row_gap(const Params& P, unsigned periodic, int k, int row, float xk) {
     float cs = P.cell_size[k];
-    bool walled = !(P.periodic & (1u << k));
+    bool walled = !(periodic & (1u << k));
     float lo = P.box_lo[k] + (float)row * cs;
     float below = (walled && row <= 0) ? 0.0f : lo - xk;
     float above = (walled && row >= (int)P.ncell[k] - 1) ? 0.0f : xk - (lo + cs);
@@ -175,10 +175,12 @@ __device__ __forceinline__ float row_gap(const Params& P, int k, int row, float 
 // visits what the unclipped 3^(d-1) rows do, in the same order. Mirrors View::visit in
 // src/backend/cpu.rs. `lane` and `tpp`: the candidates of a row are split over a group of tpp
 // threads (tpp = 1 for large N; up to 32 for small N, where one thread per particle leaves most
-// of the GPU idle).
-template <int D, typename F>
+// of the GPU idle). PER = false compiles the seam handling out (for scenes with no periodic
+// axis: 12 registers fewer in the force kernels); the host picks it only when P.periodic == 0.
+template <int D, bool PER, typename F>
 __device__ __forceinline__ void for_each_neighbour(const Params& P, const float* const* x, const unsigned* cell_start,
                                                    const float* xi, unsigned lane, unsigned tpp, F&& f) {
+    const unsigned per = PER ? P.periodic : 0u;
     unsigned near = near_walls<D>(P, xi);
     int c[3];
     cell_coord<D>(P, xi, c);
@@ -186,7 +188,7 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
     const int m = (int)P.cell_div, w = 2 * m + 1;
     const int nrow = (D == 2) ? w : w * w;
     const int nx = (int)P.ncell[0];
-    const int nseg = (P.periodic & 1u) ? 3 : 1;
+    const int nseg = (per & 1u) ? 3 : 1;
     const float lx = P.box_hi[0] - P.box_lo[0];
     for (int o = 0; o < nrow; ++o) {
         int nc[3] = {0, c[1] + (o % w) - m, (D == 3) ? c[2] + (o / w) - m : 0};
@@ -195,20 +197,20 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
         float gap2 = 0.0f;
 #pragma unroll
         for (int k = 1; k < D; ++k) {
-            float g = row_gap(P, k, nc[k], xi[k]);
+            float g = row_gap(P, per, k, nc[k], xi[k]);
             gap2 += g * g;
             int n = (int)P.ncell[k];
             float l = P.box_hi[k] - P.box_lo[k];
             if (nc[k] < 0) {
-                if (P.periodic & (1u << k)) { nc[k] += n; shift[k] = -l; } else inside = false;
+                if (per & (1u << k)) { nc[k] += n; shift[k] = -l; } else inside = false;
             } else if (nc[k] >= n) {
-                if (P.periodic & (1u << k)) { nc[k] -= n; shift[k] = l; } else inside = false;
+                if (per & (1u << k)) { nc[k] -= n; shift[k] = l; } else inside = false;
             }
         }
         if (!inside || gap2 >= s2) continue;
         // on a walled axis clamp x into the box first: a particle past a wall sits in the edge
         // cell (cell_coord clamps it), and its own cell and its neighbours' must stay in the span
-        float x0 = (P.periodic & 1u) ? xi[0] : fminf(fmaxf(xi[0], P.box_lo[0]), P.box_hi[0]);
+        float x0 = (per & 1u) ? xi[0] : fminf(fmaxf(xi[0], P.box_lo[0]), P.box_hi[0]);
         float hw = sqrtf(s2 - gap2) + CLIP_PAD * P.cell_size[0];
         int xlo = max((int)floorf((x0 - hw - P.box_lo[0]) * P.inv_cell[0]), c[0] - m);
         int xhi = min((int)floorf((x0 + hw - P.box_lo[0]) * P.inv_cell[0]), c[0] + m);
@@ -228,7 +230,8 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
                 float r2 = 0.0f;
 #pragma unroll
                 for (int k = 0; k < D; ++k) {
-                    xj[k] = __ldg(&x[k][j]) + shift[k];
+                    xj[k] = __ldg(&x[k][j]);
+                    if (PER) xj[k] += shift[k];  // (x + 0.0f is not folded: -0.0)
                     r[k] = xi[k] - xj[k];
                     r2 += r[k] * r[k];
                 }

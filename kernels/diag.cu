@@ -63,7 +63,7 @@ __device__ void diagnose(const Params& P, const float* const* x, const float* co
         wdev = ((unsigned long long)__float_as_uint(dev) << 32) | i;
         wu2 = ((unsigned long long)__float_as_uint(u2) << 32) | i;
         unsigned count = 0;
-        if (finite) for_each_neighbour<D>(P, x, cell_start, xi, 0u, 1u, [&](unsigned, const float*, float, unsigned) { ++count; });
+        if (finite) for_each_neighbour<D, true>(P, x, cell_start, xi, 0u, 1u, [&](unsigned, const float*, float, unsigned) { ++count; });
         nmin = ((unsigned long long)count << 32) | i;
         nmax = nmin;
     }

@@ -14,7 +14,7 @@ __device__ __forceinline__ unsigned phase_of(const unsigned* __restrict__ phase,
     return phase ? __ldg(&phase[i]) : 0u;
 }
 
-template <int D>
+template <int D, bool PER>
 __device__ void density(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                         float* __restrict__ sigma, float* __restrict__ pres, float2* __restrict__ pterm,
                         const unsigned* __restrict__ phase, unsigned tpp) {
@@ -26,8 +26,9 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
 #pragma unroll
         for (int k = 0; k < D; ++k) xi[k] = x[k][i];
         float inv_h = 1.0f / P.h;
-        for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp,
-                              [&](unsigned, const float*, float r2, unsigned) { sum += kernel_w(r2, inv_h, P.w_norm); });
+        for_each_neighbour<D, PER>(P, x, cell_start, xi, lane, tpp, [&](unsigned, const float*, float r2, unsigned) {
+            sum += kernel_w(r2, inv_h, P.w_norm);
+        });
     }
     sum = group_sum(sum, tpp);
     if (i < P.n && lane == 0) {
@@ -46,14 +47,16 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
         const unsigned *__restrict__ cell_start, float *__restrict__ sigma, float *__restrict__ pres,             \
         float2 *__restrict__ pterm, const unsigned *__restrict__ phase, unsigned tpp
 
-extern "C" __global__ void density_2d(DENSITY_ARGS) {
-    const float* x[3] = {x0, x1, x2};
-    density<2>(P, x, cell_start, sigma, pres, pterm, phase, tpp);
-}
-extern "C" __global__ void density_3d(DENSITY_ARGS) {
-    const float* x[3] = {x0, x1, x2};
-    density<3>(P, x, cell_start, sigma, pres, pterm, phase, tpp);
-}
+// density_*: any scene; density_box_*: no periodic axis (the seam handling compiled out)
+#define DENSITY_ENTRY(DIM, PER)                                         \
+    {                                                                   \
+        const float* x[3] = {x0, x1, x2};                               \
+        density<DIM, PER>(P, x, cell_start, sigma, pres, pterm, phase, tpp); \
+    }
+extern "C" __global__ void density_2d(DENSITY_ARGS) DENSITY_ENTRY(2, true)
+extern "C" __global__ void density_3d(DENSITY_ARGS) DENSITY_ENTRY(3, true)
+extern "C" __global__ void density_box_2d(DENSITY_ARGS) DENSITY_ENTRY(2, false)
+extern "C" __global__ void density_box_3d(DENSITY_ARGS) DENSITY_ENTRY(3, false)
 
 // Interface normal direction (Adami, Hu & Adams 2010 eq. 14 with equal weights): the geometric
 // colour gradient g_i = sigma_i sum_j (1/sigma_i^2 + 1/sigma_j^2) c_ij grad W_ij, c_ij = 1/2 across
@@ -76,7 +79,7 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
         unsigned pi = phase[i];
         si = sigma[i];
         float is2 = pterm[i].y;
-        for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned) {
+        for_each_neighbour<D, true>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned) {
             if (__ldg(&phase[j]) == pi) return;
             float w = (is2 + __ldg(&pterm[j]).y) * 0.5f * kernel_f(r2, inv_h, P.gfac);
 #pragma unroll
@@ -125,7 +128,7 @@ __device__ void curvature(const Params& P, const float* const* x, const unsigned
         if (reliable) {
             float inv_h = 1.0f / P.h;
             unsigned pi = phase[i];
-            for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
+            for_each_neighbour<D, true>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
                 float gj[D], nj[D];
 #pragma unroll
                 for (int k = 0; k < D; ++k) gj[k] = __ldg(&gc[k][j]);
@@ -175,7 +178,10 @@ extern "C" __global__ void curvature_3d(ST_ARGS) {
     curvature<3>(P, x, cell_start, pterm, phase, gc, kappa, tpp);
 }
 
-template <int D>
+// FULL = false: the single-phase body (no phase ids, CSF or shifting), chosen by the host for
+// scenes without them; the extra accumulators and loads of the full body cost registers
+// (forces_2d: 88 unbounded) even when their branches are never taken.
+template <int D, bool FULL, bool PER>
 __device__ void forces(const Params& P, const float* const* x, const float* const* v,
                        const unsigned* __restrict__ cell_start, const float2* __restrict__ pterm, float* const* acc,
                        float* const* vout, StepState* st, const StepLimits& L, const unsigned* __restrict__ phase,
@@ -191,9 +197,13 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         grad_c[k] = 0.0f;
         grad_cw[k] = 0.0f;
     }
+    if (!FULL) {
+        phase = nullptr;
+        kappa = nullptr;
+    }
     // CSF only where the curvature is set (reliable normal); uniform across the tpp lanes of i
-    bool csf = kappa != nullptr && i < P.n && kappa[i] != 0.0f;
-    bool shifting = shift[0] != nullptr;
+    bool csf = FULL && kappa != nullptr && i < P.n && kappa[i] != 0.0f;
+    bool shifting = FULL && shift[0] != nullptr;
     float vi[D] = {};
     if (active) {
         float xi[D];
@@ -207,14 +217,14 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         unsigned pi = phase_of(phase, i);
         bool gravity_on = P.gravity[0] != 0.0f || P.gravity[1] != 0.0f || P.gravity[2] != 0.0f;
         float mu_i = P.mu[pi];
-        float rho_i = P.mass[pi] * sigma[i];
-        for_each_neighbour<D>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
+        float rho_i = FULL ? P.mass[pi] * sigma[i] : 0.0f;
+        for_each_neighbour<D, PER>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned s) {
             float f = kernel_f(r2, inv_h, P.gfac);
             float2 tj = __ldg(&pterm[j]);
             unsigned ph_j = phase ? __ldg(&phase[j]) : pi;
-            bool cross = ph_j != pi;
+            bool cross = FULL && ph_j != pi;
             float mu = mu_i;
-            if (phase) {
+            if (FULL && phase) {
                 float mu_j = P.mu[ph_j];
                 mu = 2.0f * mu_i * mu_j / (mu_i + mu_j);  // harmonic mean across phases
             }
@@ -280,7 +290,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
 #pragma unroll
         for (int k = 0; k < D; ++k) grad_c[k] = group_sum(grad_c[k], tpp);
     }
-    if (kappa) {  // uniform over the warp (a scene-wide switch), so every lane takes part
+    if (FULL && kappa) {  // uniform over the warp (a scene-wide switch), so every lane takes part
 #pragma unroll
         for (int k = 0; k < D; ++k) grad_cw[k] = group_sum(grad_cw[k], tpp);
     }
@@ -351,25 +361,44 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, const unsigned *__restrict__ phase, \
         const float *__restrict__ sigma, const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2, unsigned tpp
 
-// 2D: at most FORCES_2D_MAXNREG = 64 registers (88 unbounded; 44 B of spill stores at 64): faster
-// than 72 at every N from 4096 to 262,144 on an H200 and than the unbounded kernel (H100 paper
-// case: 0.2660 against 0.2839 ms/step); docs/performance.md. forces_3d is left unbounded.
+// Four bodies per dimension, chosen by the host from the scene: forces_* (everything),
+// forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting) and
+// forces_plain_box_* (both). Registers on sm_90 (ptxas) 2D / 3D: 88 unbounded, capped at 64 /
+// 92; box 64 (capped) / 84; plain 71 / 84; plain box 60 / 70: the unused branches cost registers
+// even when never taken. The plain box bodies made the paper case 0.2149 ms/step against 0.2658
+// with the full ones (H100, same call; docs/performance.md).
+// The full 2D bodies are capped at FORCES_2D_MAXNREG = 64 registers (44 B of spill stores):
+// faster than 72 at every N from 4096 to 262,144 on an H200 and than the unbounded kernel (H100
+// paper case, previous version: 0.2660 against 0.2839 ms/step); docs/performance.md.
 #ifndef FORCES_2D_MAXNREG
 #define FORCES_2D_MAXNREG 64
 #endif
-extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) {
-    const float* x[3] = {x0, x1, x2};
-    const float* v[3] = {v0, v1, v2};
-    float* a[3] = {a0, a1, a2};
-    float* vo[3] = {vo0, vo1, vo2};
-    float* sh[3] = {sh0, sh1, sh2};
-    forces<2>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, tpp);
-}
-extern "C" __global__ void forces_3d(FORCE_ARGS) {
-    const float* x[3] = {x0, x1, x2};
-    const float* v[3] = {v0, v1, v2};
-    float* a[3] = {a0, a1, a2};
-    float* vo[3] = {vo0, vo1, vo2};
-    float* sh[3] = {sh0, sh1, sh2};
-    forces<3>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, tpp);
-}
+#define FORCE_ENTRY(DIM, FULLB, PER)                                                              \
+    {                                                                                             \
+        const float* x[3] = {x0, x1, x2};                                                         \
+        const float* v[3] = {v0, v1, v2};                                                         \
+        float* a[3] = {a0, a1, a2};                                                               \
+        float* vo[3] = {vo0, vo1, vo2};                                                           \
+        float* sh[3] = {sh0, sh1, sh2};                                                           \
+        forces<DIM, FULLB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, tpp); \
+    }
+extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) FORCE_ENTRY(2, true, true)
+extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_box_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false)
+// experiment switch: -DFORCES_PLAIN_BOX_2D_MAXNREG=N caps the single-phase box body in 2D
+#ifdef FORCES_PLAIN_BOX_2D_MAXNREG
+#define PLAIN_BOX_2D_BOUNDS __maxnreg__(FORCES_PLAIN_BOX_2D_MAXNREG)
+#else
+#define PLAIN_BOX_2D_BOUNDS
+#endif
+extern "C" __global__ void forces_plain_2d(FORCE_ARGS) FORCE_ENTRY(2, false, true)
+extern "C" __global__ void PLAIN_BOX_2D_BOUNDS forces_plain_box_2d(FORCE_ARGS) FORCE_ENTRY(2, false, false)
+extern "C" __global__ void forces_3d(FORCE_ARGS) FORCE_ENTRY(3, true, true)
+extern "C" __global__ void forces_box_3d(FORCE_ARGS) FORCE_ENTRY(3, true, false)
+// The single-phase box body in 3D is capped at FORCES_PLAIN_BOX_3D_MAXNREG = 64 registers (70
+// unbounded, no spills at 64): 16.8M particles, h/dr 2 / 1.3: 283 / 703 M particle-steps/s
+// against 276 / 680 unbounded (H100, same call, scripts/gpu_session13.sh).
+#ifndef FORCES_PLAIN_BOX_3D_MAXNREG
+#define FORCES_PLAIN_BOX_3D_MAXNREG 64
+#endif
+extern "C" __global__ void forces_plain_3d(FORCE_ARGS) FORCE_ENTRY(3, false, true)
+extern "C" __global__ void __maxnreg__(FORCES_PLAIN_BOX_3D_MAXNREG) forces_plain_box_3d(FORCE_ARGS) FORCE_ENTRY(3, false, false)

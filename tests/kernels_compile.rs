@@ -45,4 +45,40 @@ fn entry_point_names_skip_attributes() {
         sphgpu::backend::cuda::MODULES.iter().flat_map(|m| sphgpu::backend::cuda::entry_points(m.1)).collect();
     assert!(all.iter().all(|n| !n.starts_with("__") && !n.is_empty()), "{all:?}");
     assert!(all.contains(&"forces_2d".to_string()));
+    // a macro attribute without parentheses: the name is the last word before the parameters
+    let src = "extern \"C\" __global__ void PLAIN_2D_BOUNDS forces_plain_2d(FORCE_ARGS) FORCE_ENTRY(2, false, true)\n";
+    assert_eq!(sphgpu::backend::cuda::entry_points(src), ["forces_plain_2d"]);
+}
+
+#[test]
+fn every_scene_kind_finds_its_density_and_force_kernels() {
+    let all: Vec<String> =
+        sphgpu::backend::cuda::MODULES.iter().flat_map(|m| sphgpu::backend::cuda::entry_points(m.1)).collect();
+    let mut seen = std::collections::BTreeSet::new();
+    for dim in [2u32, 3] {
+        for (nphase, st, shift) in [(1u32, 0.0f32, 0.0f32), (2, 0.0, 0.0), (2, 1.0, 0.0), (1, 0.0, 0.5)] {
+            for periodic in [0u32, 1, 2] {
+                let p = sphgpu::params::Params {
+                    dim,
+                    nphase,
+                    st_coef: st,
+                    shift_a: shift,
+                    periodic,
+                    ..bytemuck::Zeroable::zeroed()
+                };
+                let (dens, forces) = sphgpu::backend::cuda::body_kernels(&p);
+                for k in [&dens, &forces] {
+                    assert!(
+                        all.contains(k),
+                        "no kernel {k} for dim {dim}, {nphase} phases, st {st}, shift {shift}, periodic {periodic}"
+                    );
+                }
+                let plain = nphase == 1 && st == 0.0 && shift == 0.0;
+                assert_eq!(forces.contains("_plain"), plain, "{forces}");
+                assert_eq!(forces.contains("_box") && dens.contains("_box"), periodic == 0, "{forces} {dens}");
+                seen.insert(forces);
+            }
+        }
+    }
+    assert_eq!(seen.len(), 8, "{seen:?}");
 }

@@ -379,6 +379,9 @@ pub struct Cuda {
     fuse_scan: bool,
     /// Cell table by the paper's shared-memory kernel (default) or straight from the sort's scan.
     paper_cell_ranges: bool,
+    /// The density and force kernels this scene runs (`body_kernels`).
+    density_kernel: String,
+    forces_kernel: String,
     graphs: HashMap<(usize, u64), cudarc::driver::CudaGraph>,
     profile: bool,
     counters: Counters,
@@ -423,6 +426,20 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
 
 fn fname(base: &str, dim: usize) -> String {
     format!("{base}_{dim}d")
+}
+
+/// The density and force kernels a scene needs (kernels/sph.cu): `_plain` without phases, CSF
+/// and shifting, `_box` without a periodic axis. The leaner bodies use fewer registers
+/// (forces, 2D: 60 against 88 unbounded), so a scene runs only the physics it has.
+/// Experiment switch SPHGPU_BODY=full: the full bodies whatever the scene (docs/performance.md).
+pub fn body_kernels(p: &Params) -> (String, String) {
+    let d = p.dim as usize;
+    let full = std::env::var("SPHGPU_BODY").is_ok_and(|v| v == "full");
+    let plain = !full && p.nphase <= 1 && p.st_coef <= 0.0 && p.shift_a <= 0.0;
+    let bx = if !full && p.periodic == 0 { "_box" } else { "" };
+    let density = fname(&format!("density{bx}"), d);
+    let forces = fname(&format!("forces{}{bx}", if plain { "_plain" } else { "" }), d);
+    (density, forces)
 }
 
 fn alloc<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
@@ -576,6 +593,8 @@ impl Cuda {
             tpp,
             fuse_scan,
             paper_cell_ranges,
+            density_kernel: body_kernels(params).0,
+            forces_kernel: body_kernels(params).1,
             graphs: HashMap::new(),
             profile,
             counters: Counters::default(),
@@ -743,7 +762,7 @@ impl Cuda {
         // 4. density + EOS (tpp threads per particle)
         let tpp = self.tpp;
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
-        let f = self.f(&fname("density", d));
+        let f = self.f(&self.density_kernel);
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
         for k in 0..3 {
@@ -774,7 +793,7 @@ impl Cuda {
         }
         mark(&mut events)?;
         // 5. forces + closing half kick + dt reduction; the last block finishes the step
-        let f = self.f(&fname("forces", d));
+        let f = self.f(&self.forces_kernel);
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
         for k in 0..3 {
@@ -890,7 +909,7 @@ impl Backend for Cuda {
             kind: "cuda".into(),
             device: self.device.clone(),
             block_size: Some(self.block),
-            kernels: Some(self.origin.clone()),
+            kernels: Some(format!("{}; {}, {}", self.origin, self.density_kernel, self.forces_kernel)),
         }
     }
     fn time(&self) -> f64 {
@@ -1091,7 +1110,8 @@ pub fn entry_points(src: &str) -> Vec<String> {
             while r.starts_with("__") && r.find('(').is_some_and(|p| r[..p].ends_with("__")) {
                 r = r.find(')').map_or("", |p| r[p + 1..].trim_start());
             }
-            r.split('(').next().unwrap_or("").trim().to_string()
+            // the name is the last word before the parameter list (a macro attribute may precede it)
+            r.split('(').next().unwrap_or("").split_whitespace().last().unwrap_or("").to_string()
         })
         .collect()
 }
