@@ -4,7 +4,9 @@
 //! error within a bounded time.
 //!
 //! These tests need OpenMPI's `mpirun` (.ci/run installs it); without it they fail, they do
-//! not skip.
+//! not skip. On another machine (the GPU one) the copied test executable finds the binary in
+//! SPHGPU_EXE and the cases in the current directory; SPHGPU_MPI_TEST_BACKEND=cuda runs the
+//! ranks and the reference on the GPU.
 #![cfg(feature = "mpi")]
 
 use std::collections::HashMap;
@@ -12,12 +14,29 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_sphgpu");
+/// The sphgpu binary: SPHGPU_EXE, else the one cargo built for this test.
+fn bin() -> String {
+    std::env::var("SPHGPU_EXE").unwrap_or_else(|_| env!("CARGO_BIN_EXE_sphgpu").to_string())
+}
+
+/// The backend of the ranks and the reference (SPHGPU_MPI_TEST_BACKEND, default cpu).
+fn backend() -> String {
+    std::env::var("SPHGPU_MPI_TEST_BACKEND").unwrap_or_else(|_| "cpu".into())
+}
+
+/// The repository root: the build's, or the current directory where that does not exist.
+fn root() -> PathBuf {
+    let r = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if r.join("cases").is_dir() {
+        r.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap()
+    }
+}
 
 /// The test scene: the Re = 100 cavity at 48 x 48, dt = 5e-4 s fixed, 400 steps to t = 0.2 s.
 fn scene_args() -> Vec<String> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut a = vec![root.join("cases/cavity_re100.toml").display().to_string()];
+    let mut a = vec![root().join("cases/cavity_re100.toml").display().to_string()];
     for s in [
         "particles.resolution=48",
         "time.steady_tol=0",
@@ -29,12 +48,14 @@ fn scene_args() -> Vec<String> {
         a.push("--set".into());
         a.push(s.into());
     }
-    a.extend(["--backend", "cpu", "-q"].map(String::from));
+    a.extend(["--backend".to_string(), backend(), "-q".to_string()]);
     a
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("mpi_{name}"));
+    let t = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let base = if t.parent().is_some_and(|p| p.is_dir()) { t.to_path_buf() } else { std::env::temp_dir() };
+    let d = base.join(format!("mpi_{name}"));
     let _ = std::fs::remove_dir_all(&d);
     d
 }
@@ -49,7 +70,7 @@ fn mpirun(n: usize, args: &[String], env: &[(&str, &str)], limit: Duration) -> (
     let mut c = Command::new("timeout");
     c.arg(format!("{}", limit.as_secs()))
         .arg("mpirun")
-        .args(["--oversubscribe", "--bind-to", "none", "-n", &n.to_string(), BIN, "mpi-run"])
+        .args(["--oversubscribe", "--bind-to", "none", "-n", &n.to_string(), &bin(), "mpi-run"])
         .args(args)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
@@ -158,7 +179,7 @@ fn summary(dir: &Path) -> serde_json::Value {
 fn mpirun_1_2_3_match_a_single_process() {
     let args = scene_args();
     let ref_dir = tmp("ref");
-    let out = Command::new(BIN)
+    let out = Command::new(bin())
         .arg("run")
         .args(&args)
         .arg("--out")

@@ -100,3 +100,58 @@ fn cpu_and_cuda_agree_on_the_droplet() {
     eprintln!("droplet parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
 }
+
+/// `Backend::reload` (MPI ranks change their particle set every step): shrinking, growing past
+/// the buffers' capacity and shrinking again must give what the CPU backend gives from the same
+/// particle sets (bounds of the 10-step comparison above).
+#[test]
+fn cpu_and_cuda_agree_after_reloads() {
+    use sphgpu::backend::Checkpoint;
+    let Some(mut go) = common::backend(BackendChoice::Cuda) else { return };
+    go.threads_per_particle = Some(1);
+    let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
+    let mut cpu = sphgpu::solver::build(&scene, &common::backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let mut gpu = sphgpu::solver::build(&scene, &go).unwrap();
+    assert_eq!(cpu.advance(f64::INFINITY, 5).unwrap(), 5);
+    let full = cpu.checkpoint().unwrap();
+    let (n, d) = (full.id.len(), full.dim);
+    let pick = |idx: &[usize], moved: &[usize]| -> Checkpoint {
+        let mut c = Checkpoint { id: Vec::new(), pos: Vec::new(), vel: Vec::new(), acc: Vec::new(), ..full.clone() };
+        for (k, &i) in idx.iter().chain(moved).enumerate() {
+            let copy = k >= idx.len();
+            c.id.push(if copy { (n + k) as u32 } else { full.id[i] });
+            for a in 0..d {
+                // copies sit half a lattice spacing (1/128 m at 64 across) off their originals
+                let off = if copy { 0.5 / 64.0 } else { 0.0 };
+                c.pos.push((full.pos[i * d + a] + off).min(1.0 - 1e-4));
+                c.vel.push(full.vel[i * d + a]);
+                c.acc.push(full.acc[i * d + a]);
+            }
+        }
+        c
+    };
+    let sub = pick(&(0..n).filter(|i| i % 5 != 0).collect::<Vec<_>>(), &[]);
+    let big = pick(&(0..n).collect::<Vec<_>>(), &(0..n).filter(|i| i % 3 == 0).collect::<Vec<_>>());
+    for (what, c) in [("shrunk", &sub), ("grown past the capacity", &big), ("shrunk again", &sub)] {
+        cpu.reload(c).unwrap();
+        gpu.reload(c).unwrap();
+        assert_eq!(cpu.advance(f64::INFINITY, 2).unwrap(), 2);
+        assert_eq!(gpu.advance(f64::INFINITY, 2).unwrap(), 2);
+        // ids are not 0..n here (a subset, and copies numbered from n), so sort by id
+        let sorted = |s: Snapshot| {
+            let mut k: Vec<usize> = (0..s.len()).collect();
+            k.sort_by_key(|&i| s.id[i]);
+            let ids: Vec<u32> = k.iter().map(|&i| s.id[i]).collect();
+            let vel: Vec<f32> = k.iter().flat_map(|&i| s.vel[i * d..(i + 1) * d].to_vec()).collect();
+            let rho: Vec<f32> = k.iter().map(|&i| s.rho[i]).collect();
+            (ids, vel, rho)
+        };
+        let (a, b) = (sorted(cpu.snapshot().unwrap()), sorted(gpu.snapshot().unwrap()));
+        assert_eq!(a.0, b.0, "{what}: ids");
+        assert_eq!(a.0.len(), c.id.len(), "{what}: particle count");
+        let dv = rel_l2(&a.1, &b.1);
+        let dr = rel_l2(&a.2, &b.2);
+        eprintln!("reload parity, {what} ({} particles), 2 steps: velocity {dv:.3e}, density {dr:.3e}", a.0.len());
+        assert!(dv <= 1e-5 && dr <= 1e-7, "{what}: velocity {dv:.3e} (bound 1e-5), density {dr:.3e} (bound 1e-7)");
+    }
+}

@@ -368,6 +368,8 @@ pub struct Cuda {
     limits: StepLimits,
     block: u32,
     n: u32,
+    /// Particles the buffers hold (>= n; `reload` grows it by a quarter when it must).
+    cap: usize,
     dim: usize,
     bufs: Buffers,
     ptrs: Ptrs,
@@ -462,6 +464,76 @@ fn alloc<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
     })
 }
 
+/// Every device buffer of a scene, for `n` particles (the capacity: `Cuda::reload` may run
+/// fewer); optional ones only where the scene uses them.
+fn alloc_buffers(
+    stream: &Arc<CudaStream>,
+    params: &Params,
+    n: usize,
+    dim: usize,
+    free0: usize,
+    per_particle: usize,
+) -> Result<Buffers> {
+    let ncells = params.ncell_total as usize + 1;
+    let a = |len: usize, what: &str| alloc::<f32>(stream, len, free0, per_particle, what);
+    let au = |len: usize, what: &str| alloc::<u32>(stream, len, free0, per_particle, what);
+    let three = |what: &str| -> Result<[CudaSlice<f32>; 3]> {
+        let comp = |k: usize| if k < dim { n } else { 1 };
+        Ok([a(comp(0), what)?, a(comp(1), what)?, a(comp(2), what)?])
+    };
+    Ok(Buffers {
+        pos: [three("positions")?, three("positions")?],
+        vel: [three("velocities")?, three("velocities")?],
+        acc: three("accelerations")?,
+        sigma: a(n, "number density")?,
+        pres: a(n, "pressure")?,
+        pterm: a(2 * n, "pressure terms")?,
+        id: [au(n, "ids")?, au(n, "ids")?],
+        phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
+        gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
+        kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
+        shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
+        keys: au(n, "sort keys")?,
+        slots: au(n, "sort slots")?,
+        bucket: au(n, "sort buckets")?,
+        perm: au(n, "sort permutation")?,
+        count: au(ncells, "cell counts")?,
+        tile_sums: au(ncells.div_ceil(CELL_TILE as usize), "cell tile sums")?,
+        cell_start: au(ncells, "cell offsets")?,
+        state: alloc::<StepState>(stream, 1, free0, per_particle, "step state")?,
+        diag: alloc::<DiagOut>(stream, 1, free0, per_particle, "diagnostics")?,
+    })
+}
+/// The raw pointers of `bufs` (kernel arguments; unused third components alias the first).
+fn ptrs_of(bufs: &Buffers, stream: &Arc<CudaStream>, dim: usize) -> Ptrs {
+    let s = stream;
+    let p3 = |b: &[CudaSlice<f32>; 3]| {
+        let p0 = ptr(&b[0], s);
+        [p0, if dim > 1 { ptr(&b[1], s) } else { p0 }, if dim > 2 { ptr(&b[2], s) } else { p0 }]
+    };
+    Ptrs {
+        pos: [p3(&bufs.pos[0]), p3(&bufs.pos[1])],
+        vel: [p3(&bufs.vel[0]), p3(&bufs.vel[1])],
+        acc: p3(&bufs.acc),
+        sigma: ptr(&bufs.sigma, s),
+        pres: ptr(&bufs.pres, s),
+        pterm: ptr(&bufs.pterm, s),
+        id: [ptr(&bufs.id[0], s), ptr(&bufs.id[1], s)],
+        phase: bufs.phase.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
+        gradc: bufs.gradc.as_ref().map_or([0; 3], p3),
+        kappa: bufs.kappa.as_ref().map_or(0, |b| ptr(b, s)),
+        shift: bufs.shift.as_ref().map_or([0; 3], p3),
+        keys: ptr(&bufs.keys, s),
+        slots: ptr(&bufs.slots, s),
+        bucket: ptr(&bufs.bucket, s),
+        perm: ptr(&bufs.perm, s),
+        count: ptr(&bufs.count, s),
+        tile_sums: ptr(&bufs.tile_sums, s),
+        cell_start: ptr(&bufs.cell_start, s),
+        state: ptr(&bufs.state, s),
+    }
+}
+
 pub fn create(
     params: &Params,
     set: &ParticleSet,
@@ -497,62 +569,9 @@ impl Cuda {
                 ((free0 as f64 * 0.98) / per_particle as f64) as u64
             );
         }
-        let per_particle = per_particle as usize;
-        let a = |len: usize, what: &str| alloc::<f32>(&stream, len, free0, per_particle, what);
-        let au = |len: usize, what: &str| alloc::<u32>(&stream, len, free0, per_particle, what);
-        let three = |what: &str| -> Result<[CudaSlice<f32>; 3]> {
-            let comp = |k: usize| if k < dim { n } else { 1 };
-            Ok([a(comp(0), what)?, a(comp(1), what)?, a(comp(2), what)?])
-        };
-        let bufs = Buffers {
-            pos: [three("positions")?, three("positions")?],
-            vel: [three("velocities")?, three("velocities")?],
-            acc: three("accelerations")?,
-            sigma: a(n, "number density")?,
-            pres: a(n, "pressure")?,
-            pterm: a(2 * n, "pressure terms")?,
-            id: [au(n, "ids")?, au(n, "ids")?],
-            phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
-            gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
-            kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
-            shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
-            keys: au(n, "sort keys")?,
-            slots: au(n, "sort slots")?,
-            bucket: au(n, "sort buckets")?,
-            perm: au(n, "sort permutation")?,
-            count: au(ncells, "cell counts")?,
-            tile_sums: au(ncells.div_ceil(CELL_TILE as usize), "cell tile sums")?,
-            cell_start: au(ncells, "cell offsets")?,
-            state: alloc::<StepState>(&stream, 1, free0, per_particle, "step state")?,
-            diag: alloc::<DiagOut>(&stream, 1, free0, per_particle, "diagnostics")?,
-        };
+        let bufs = alloc_buffers(&stream, params, n, dim, free0, per_particle as usize)?;
         let (free1, _) = ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
-        let s = &stream;
-        let p3 = |b: &[CudaSlice<f32>; 3]| {
-            let p0 = ptr(&b[0], s);
-            [p0, if dim > 1 { ptr(&b[1], s) } else { p0 }, if dim > 2 { ptr(&b[2], s) } else { p0 }]
-        };
-        let ptrs = Ptrs {
-            pos: [p3(&bufs.pos[0]), p3(&bufs.pos[1])],
-            vel: [p3(&bufs.vel[0]), p3(&bufs.vel[1])],
-            acc: p3(&bufs.acc),
-            sigma: ptr(&bufs.sigma, s),
-            pres: ptr(&bufs.pres, s),
-            pterm: ptr(&bufs.pterm, s),
-            id: [ptr(&bufs.id[0], s), ptr(&bufs.id[1], s)],
-            phase: bufs.phase.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
-            gradc: bufs.gradc.as_ref().map_or([0; 3], p3),
-            kappa: bufs.kappa.as_ref().map_or(0, |b| ptr(b, s)),
-            shift: bufs.shift.as_ref().map_or([0; 3], p3),
-            keys: ptr(&bufs.keys, s),
-            slots: ptr(&bufs.slots, s),
-            bucket: ptr(&bufs.bucket, s),
-            perm: ptr(&bufs.perm, s),
-            count: ptr(&bufs.count, s),
-            tile_sums: ptr(&bufs.tile_sums, s),
-            cell_start: ptr(&bufs.cell_start, s),
-            state: ptr(&bufs.state, s),
-        };
+        let ptrs = ptrs_of(&bufs, &stream, dim);
         let nu_max = (0..params.nphase as usize).map(|i| params.mu[i] / params.rho0[i]).fold(0.0f32, f32::max);
         let limits = StepLimits {
             dt_fixed: st.dt_fixed,
@@ -586,6 +605,7 @@ impl Cuda {
             limits,
             block,
             n: n as u32,
+            cap: n,
             dim,
             bufs,
             ptrs,
@@ -655,6 +675,14 @@ impl Cuda {
     /// Copy a buffer to the host and wait for it.
     fn download<T: DeviceRepr>(&self, b: &CudaSlice<T>, what: &str) -> Result<Vec<T>> {
         let v = self.stream.clone_dtoh(b).map_err(|e| drv(e, what))?;
+        self.stream.synchronize().map_err(|e| drv(e, what))?;
+        Ok(v)
+    }
+
+    /// The first n entries of a per-particle buffer (its capacity may be larger).
+    fn field<T: DeviceRepr>(&self, b: &CudaSlice<T>, what: &str) -> Result<Vec<T>> {
+        let n = (self.n as usize).min(b.len());
+        let v = self.stream.clone_dtoh(&b.slice(0..n)).map_err(|e| drv(e, what))?;
         self.stream.synchronize().map_err(|e| drv(e, what))?;
         Ok(v)
     }
@@ -847,6 +875,14 @@ impl Cuda {
                 continue;
             }
             let chunk = if left >= GRAPH_STEPS { GRAPH_STEPS } else { 1 };
+            if chunk == 1 {
+                // a lone step (the last before an output, or every step of an MPI rank, whose
+                // particle count changes each time): launched directly, no graph to capture
+                self.enqueue_step(self.parity, None)?;
+                self.parity ^= 1;
+                left -= 1;
+                continue;
+            }
             let key = (self.parity, chunk);
             if !self.graphs.contains_key(&key) {
                 self.stream
@@ -881,7 +917,7 @@ impl Cuda {
         let n = self.n as usize;
         let mut out = vec![0.0f32; n * d];
         for (k, c) in comps.iter().enumerate().take(d) {
-            let h = self.download(c, "downloading a field")?;
+            let h = self.field(c, "downloading a field")?;
             for i in 0..n {
                 out[i * d + k] = h[i];
             }
@@ -891,13 +927,13 @@ impl Cuda {
 
     /// Ids of the particles in the current order.
     pub fn ids(&self) -> Result<Vec<u32>> {
-        self.download(&self.bufs.id[self.parity], "downloading ids")
+        self.field(&self.bufs.id[self.parity], "downloading ids")
     }
 
     /// Phase ids in the current order (empty in single-phase scenes).
     fn phases(&self) -> Result<Vec<u32>> {
         match &self.bufs.phase {
-            Some(b) => self.download(&b[self.parity], "downloading phases"),
+            Some(b) => self.field(&b[self.parity], "downloading phases"),
             None => Ok(Vec::new()),
         }
     }
@@ -958,8 +994,8 @@ impl Backend for Cuda {
     fn snapshot(&mut self) -> Result<Snapshot> {
         let st = self.read_state()?;
         let phase = self.phases()?;
-        let sigma = self.download(&self.bufs.sigma, "downloading density")?;
-        let p = self.download(&self.bufs.pres, "downloading pressure")?;
+        let sigma = self.field(&self.bufs.sigma, "downloading density")?;
+        let p = self.field(&self.bufs.pres, "downloading pressure")?;
         Ok(Snapshot {
             dim: self.dim,
             time: st.t,
@@ -1089,6 +1125,35 @@ impl Backend for Cuda {
     }
     fn memory_bytes(&self) -> u64 {
         self.memory
+    }
+    /// A new particle set in place (MPI ranks: own + halo particles each step): the buffers
+    /// are reused while the set fits and grown by a quarter beyond it; the step graphs, which
+    /// bake in the count and the buffers, are dropped.
+    fn reload(&mut self, c: &super::Checkpoint) -> Result<()> {
+        let n = c.id.len();
+        if n == 0 {
+            bail!("a CUDA backend cannot hold zero particles");
+        }
+        if n > self.cap {
+            let cap = n + n / 4;
+            let (free, _) = self.ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
+            let (_, per_particle) = device_bytes(&self.p, cap, self.dim);
+            self.graphs.clear();
+            self.stream.synchronize().map_err(|e| drv(e, "synchronising"))?;
+            // the old buffers go first, so that the new ones can use their memory
+            let old = std::mem::replace(&mut self.bufs, alloc_buffers(&self.stream, &self.p, 1, self.dim, free, 1)?);
+            drop(old);
+            let (free, _) = self.ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
+            self.bufs = alloc_buffers(&self.stream, &self.p, cap, self.dim, free, per_particle as usize)?;
+            self.ptrs = ptrs_of(&self.bufs, &self.stream, self.dim);
+            self.cap = cap;
+        }
+        if n as u32 != self.n {
+            self.graphs.clear();
+            self.n = n as u32;
+            self.p.n = n as u32;
+        }
+        self.restore(c)
     }
 }
 
