@@ -118,6 +118,8 @@ pub struct BenchConfig {
     /// Neighbour-grid cells per support radius of every point (particles.cells_per_support);
     /// None = the scene default.
     pub cells_per_support: Option<u32>,
+    /// CUDA kernels with relaxed float arithmetic (`BackendOptions::fast_math`).
+    pub fast_math: bool,
     /// Timed steps per point; None = about [`TARGET_SECONDS`] of wall time per point.
     pub steps: Option<u64>,
     /// Untimed steps before the timed ones.
@@ -140,6 +142,7 @@ impl Default for BenchConfig {
             block_sweep_n: DEFAULT_BLOCK_SWEEP_N,
             h_over_dr: vec![2.0],
             cells_per_support: None,
+            fast_math: false,
             steps: None,
             warmup: 10,
             out: PathBuf::from("out/bench"),
@@ -405,7 +408,8 @@ fn choose_steps(be: &mut dyn Backend) -> Result<u64> {
 }
 
 fn run_point(p: &Point, cfg: &BenchConfig) -> Result<BenchRow> {
-    let opts = BackendOptions { choice: p.backend, block_size: p.block, profile: false, threads_per_particle: None };
+    let opts =
+        BackendOptions { choice: p.backend, block_size: p.block, fast_math: cfg.fast_math, ..Default::default() };
     let mut be = solver::build(&p.scene, &opts)?;
     let info = be.info();
     let n = be.diagnostics()?.particles;

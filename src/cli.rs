@@ -84,6 +84,11 @@ pub struct CommonArgs {
     /// Rayon threads for the CPU backend (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// CUDA: relaxed float arithmetic in the kernels (flush-to-zero, approximate square root
+    /// and division), compiled by NVRTC. ~18% faster on the paper's 262,144-particle cavity; the
+    /// Re = 100 cavity stays within its bound (docs/performance.md). Off: IEEE, as the CPU backend.
+    #[arg(long)]
+    pub fast_math: bool,
 }
 
 /// The scene of a run: a file (or the built-in cavity) and the overrides of the command line
@@ -260,6 +265,9 @@ pub struct BenchArgs {
     /// count), 1 (the paper's 2h cells), 2 or 3 [default: the scene's, automatic].
     #[arg(long)]
     pub cells_per_support: Option<u32>,
+    /// CUDA points with relaxed float arithmetic (as `run --fast-math`).
+    #[arg(long)]
+    pub fast_math: bool,
     /// Timed steps per point (default: about 1.5 s of wall time per point, 20..=2000 steps).
     #[arg(long)]
     pub steps: Option<u64>,
@@ -422,6 +430,9 @@ pub const CAVITY3D_RE100_BOUND: f64 = 0.02;
 pub const CAVITY3D_RE1000_BOUND: f64 = 0.04;
 
 fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
+    if c.fast_math && c.backend == BackendChoice::Cpu {
+        eprintln!("note: --fast-math changes the CUDA kernels only; the CPU backend stays IEEE float32");
+    }
     if let Some(t) = c.threads {
         if t == 0 {
             bail!("--threads 0: give at least one thread");
@@ -429,7 +440,13 @@ fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
         // ignore the error when the global pool already exists (library use)
         let _ = rayon::ThreadPoolBuilder::new().num_threads(t).build_global();
     }
-    Ok(BackendOptions { choice: c.backend, block_size: c.block_size, profile, threads_per_particle: None })
+    Ok(BackendOptions {
+        choice: c.backend,
+        block_size: c.block_size,
+        profile,
+        threads_per_particle: None,
+        fast_math: c.fast_math,
+    })
 }
 
 fn run_cmd(a: RunArgs) -> Result<()> {
@@ -1137,6 +1154,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         block_sweep_n: a.block_sweep_n,
         h_over_dr: a.h_over_dr,
         cells_per_support: a.cells_per_support,
+        fast_math: a.fast_math,
         steps: a.steps,
         warmup: a.warmup,
         out: a.out,

@@ -155,3 +155,25 @@ fn cpu_and_cuda_agree_after_reloads() {
         assert!(dv <= 1e-5 && dr <= 1e-7, "{what}: velocity {dv:.3e} (bound 1e-5), density {dr:.3e} (bound 1e-7)");
     }
 }
+
+/// `--fast-math` (flush-to-zero, approximate square root and division): measurably different
+/// from the IEEE kernels, and close to the CPU. Measured on the H100 with these NVRTC options
+/// (scripts/gpu_session12.sh): velocity 1.3e-5 and density 6.5e-8 after one step; bounds ~8x and
+/// ~15x above. The lower bound shows the option took effect (IEEE: 5.4e-8).
+#[test]
+fn cuda_fast_math_stays_close_to_the_cpu() {
+    let Some(mut go) = common::backend(BackendChoice::Cuda) else { return };
+    go.threads_per_particle = Some(1);
+    go.fast_math = true;
+    let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
+    let c = run(BackendChoice::Cpu, &scene, &[1], None);
+    let mut gpu = sphgpu::solver::build(&scene, &go).unwrap();
+    assert_eq!(gpu.advance(f64::INFINITY, 1).unwrap(), 1);
+    assert!(gpu.info().kernels.unwrap_or_default().contains("-prec-div=false"), "the kernels were not recompiled");
+    let g = gpu.snapshot().unwrap().by_id();
+    let dv = rel_l2(&c[0].vel, &g.vel);
+    let dr = rel_l2(&c[0].rho, &g.rho);
+    eprintln!("fast-math parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
+    assert!(dv > 1e-7, "velocity {dv:.3e}: no different from IEEE, so --fast-math did nothing");
+    assert!(dv <= 1e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)");
+}

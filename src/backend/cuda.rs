@@ -150,7 +150,10 @@ pub struct Kernels {
     pub origin: String,
 }
 
-fn compile_nvrtc(name: &str, src: &str, cc: (i32, i32)) -> Result<String> {
+/// NVRTC options of `--fast-math`: flush-to-zero, approximate square root and division.
+pub const FAST_MATH_OPTS: [&str; 3] = ["-ftz=true", "-prec-sqrt=false", "-prec-div=false"];
+
+fn compile_nvrtc(name: &str, src: &str, cc: (i32, i32), fast_math: bool) -> Result<String> {
     // SAFETY: only probes whether the shared library can be opened.
     if !unsafe { cudarc::nvrtc::sys::is_culib_present() } {
         bail!("kernel module `{name}` needs NVRTC (libnvrtc.so) at run time, and none was found: install the CUDA toolkit's NVRTC, or build on a machine with nvcc so the PTX is embedded");
@@ -159,6 +162,9 @@ fn compile_nvrtc(name: &str, src: &str, cc: (i32, i32)) -> Result<String> {
     // SPHGPU_NVRTC_OPTS: extra NVRTC options for experiments (e.g. "--maxrregcount=64"),
     // space-separated; docs/performance.md records what they measured
     let mut options = vec!["--std=c++17".to_string()];
+    if fast_math {
+        options.extend(FAST_MATH_OPTS.map(String::from));
+    }
     if let Ok(extra) = std::env::var("SPHGPU_NVRTC_OPTS") {
         options.extend(extra.split_whitespace().map(String::from));
     }
@@ -168,14 +174,15 @@ fn compile_nvrtc(name: &str, src: &str, cc: (i32, i32)) -> Result<String> {
     Ok(ptx.to_src())
 }
 
-/// Load every module: embedded nvcc PTX first, NVRTC when there is none or the driver rejects it.
-pub fn load_kernels(ctx: &Arc<CudaContext>) -> Result<Kernels> {
+/// Load every module: embedded nvcc PTX first, NVRTC when there is none or the driver rejects it,
+/// and always with `fast_math` (the embedded PTX is IEEE).
+pub fn load_kernels(ctx: &Arc<CudaContext>, fast_math: bool) -> Result<Kernels> {
     let cc = ctx.compute_capability().map_err(|e| drv(e, "querying the compute capability"))?;
     let mut funcs = HashMap::new();
     let mut origins = Vec::new();
     for (name, src, ptx) in MODULES {
         let mut module = None;
-        if let Some(p) = ptx {
+        if let Some(p) = ptx.filter(|_| !fast_math) {
             match ctx.load_module(cudarc::nvrtc::Ptx::from_src(p)) {
                 Ok(m) => {
                     module = Some(m);
@@ -187,8 +194,11 @@ pub fn load_kernels(ctx: &Arc<CudaContext>) -> Result<Kernels> {
         let module = match module {
             Some(m) => m,
             None => {
-                let p = compile_nvrtc(name, src, cc)?;
-                let extra = std::env::var("SPHGPU_NVRTC_OPTS").map(|o| format!(" {o}")).unwrap_or_default();
+                let p = compile_nvrtc(name, src, cc, fast_math)?;
+                let mut extra = std::env::var("SPHGPU_NVRTC_OPTS").map(|o| format!(" {o}")).unwrap_or_default();
+                if fast_math {
+                    extra = format!(" {}{extra}", FAST_MATH_OPTS.join(" "));
+                }
                 origins.push(format!("NVRTC (compute_{}{}{extra})", cc.0, cc.1));
                 ctx.load_module(cudarc::nvrtc::Ptx::from_src(p))
                     .map_err(|e| drv(e, &format!("loading module {name}")))?
@@ -232,7 +242,7 @@ pub fn print_info(block: u32) {
             free as f64 / 1073741824.0,
             total as f64 / 1073741824.0
         );
-        let k = load_kernels(&ctx)?;
+        let k = load_kernels(&ctx, false)?;
         println!("kernels: {}", k.origin);
         let mut names: Vec<_> = k.funcs.keys().cloned().collect();
         names.sort();
@@ -549,7 +559,7 @@ impl Cuda {
         let ctx = open_context()?;
         // a created stream: the legacy default stream cannot be captured into a graph
         let stream = ctx.new_stream().map_err(|e| drv(e, "creating a stream"))?;
-        let k = load_kernels(&ctx)?;
+        let k = load_kernels(&ctx, opts.fast_math)?;
         check_block_size(&ctx, &k, block)?;
         let origin = k.origin.clone();
         let cc = ctx.compute_capability().unwrap_or((0, 0));

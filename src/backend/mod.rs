@@ -327,11 +327,21 @@ pub struct BackendOptions {
     /// CUDA threads per particle in the neighbour loops (power of two <= 32); None = automatic
     /// (or the SPHGPU_TPP environment variable).
     pub threads_per_particle: Option<u32>,
+    /// CUDA: compile the kernels with relaxed float arithmetic (`--fast-math`: flush-to-zero,
+    /// approximate square root and division; docs/performance.md has its speed and accuracy).
+    /// The CPU backend ignores it.
+    pub fast_math: bool,
 }
 
 impl Default for BackendOptions {
     fn default() -> Self {
-        BackendOptions { choice: BackendChoice::Auto, block_size: 256, profile: false, threads_per_particle: None }
+        BackendOptions {
+            choice: BackendChoice::Auto,
+            block_size: 256,
+            profile: false,
+            threads_per_particle: None,
+            fast_math: false,
+        }
     }
 }
 

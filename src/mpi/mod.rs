@@ -343,6 +343,7 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
         block_size: a.common.block_size,
         profile: false,
         threads_per_particle: None,
+        fast_math: a.common.fast_math,
     };
     let stepping = solver::stepping(&scene);
     // own particles and the initial halo, straight from the (deterministic) initial set

@@ -15,7 +15,7 @@ pub fn backend(choice: BackendChoice) -> Option<BackendOptions> {
         return None;
     }
     let block_size = std::env::var("SPHGPU_BLOCK_SIZE").ok().and_then(|s| s.parse().ok()).unwrap_or(256);
-    Some(BackendOptions { choice, block_size, profile: false, threads_per_particle: None })
+    Some(BackendOptions { choice, block_size, ..Default::default() })
 }
 
 /// Expand one test body per backend: `per_backend!(name, |opts| { ... });`
