@@ -122,7 +122,13 @@ fn gpu_out_of_memory_names_the_particle_count_that_fits() {
     if common::backend(BackendChoice::Cuda).is_none() {
         return;
     }
-    // 2048^2 particles at 81 bytes (80 + the cell tables) need 0.31 GiB; pretend 100 MB are free
+    // 2048^2 particles at 83 bytes (80 + the cell tables of the automatic grid, cells of h)
+    // need 0.31 GiB; pretend 100 MB are free. The figures come from device_bytes, which the
+    // test above checks against the buffer list.
+    let scene = sphgpu::scene::Scene::default_cavity().with_overrides(&["particles.resolution=2048".into()]).unwrap();
+    let p = sphgpu::setup::params(&scene, 2048 * 2048).unwrap();
+    let (bytes, per) = sphgpu::backend::cuda::device_bytes(&p, 2048 * 2048, 2);
+    assert_eq!(per, 83);
     let out = Command::new(common::sphgpu_exe())
         .args(["run", "--backend", "cuda", "-q", "--set", "particles.resolution=2048", "--t-end", "0.001"])
         .args(["--out", tmp("oom").to_str().unwrap()])
@@ -131,10 +137,13 @@ fn gpu_out_of_memory_names_the_particle_count_that_fits() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
+    let need = format!(
+        "GPU out of memory: 4194304 particles need {:.2} GiB ({per} bytes each, cell tables included)",
+        bytes as f64 / 1073741824.0
+    );
+    let fits = format!("enough for about {} particles; lower particles.resolution", (1e8 * 0.98 / per as f64) as u64);
     assert!(
-        err.contains("GPU out of memory: 4194304 particles need 0.31 GiB (81 bytes each, cell tables included)")
-            && err.contains("enough for about 1209876 particles; lower particles.resolution")
-            && !err.contains("panicked"),
-        "{err}"
+        err.contains(&need) && err.contains(&fits) && !err.contains("panicked"),
+        "{err}\nexpected: {need} ... {fits}"
     );
 }
