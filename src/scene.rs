@@ -290,7 +290,8 @@ pub struct Time {
     #[serde(default = "default_cfl")]
     pub cfl: f64,
     /// Stop early when the relative kinetic-energy change per unit time, |dE/dt| / E, falls
-    /// below this (1/s), checked at output times; 0 (default) = run to t_end.
+    /// below this (1/s), measured at output times over the last 10 and the last 5 outputs
+    /// (`solver::steady_state`); 0 (default) = run to t_end.
     #[serde(default)]
     pub steady_tol: f64,
     /// Accept a fixed `dt` above twice the stability limit (default false: such a dt is

@@ -524,7 +524,6 @@ impl Rank<'_> {
                 }
             }
             let (s, d) = self.checked_diagnostics(&last_check, speed_scale, free_surface)?;
-            let prev = *history.last().unwrap_or(&d0);
             history.push(d);
             if k % vtk_every == 0 || k == n_out {
                 self.write_frame(dir, k, &s, &mut frames);
@@ -533,7 +532,7 @@ impl Rank<'_> {
                 output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())
                     .or_fail(self.comm);
             }
-            if let Some(why) = solver::steady_state(&self.scene, &prev, &d) {
+            if let Some(why) = solver::steady_state(&self.scene, &history) {
                 steady = true;
                 stop_reason = why;
                 break;

@@ -74,15 +74,35 @@ pub fn stepping(scene: &Scene) -> Stepping {
     }
 }
 
-/// The steady-state test between two outputs: Some(the stop reason) when the relative rate of
-/// change of the kinetic energy, |dE/dt| / E, fell below the scene's `time.steady_tol`.
-pub fn steady_state(scene: &Scene, prev: &Diagnostics, d: &Diagnostics) -> Option<String> {
-    if !(scene.time.steady_tol > 0.0 && d.kinetic_energy > 0.0) {
+/// Outputs over which the steady-state test measures dE/dt (and half of them, see below).
+pub const STEADY_WINDOW: usize = 10;
+
+/// The steady-state test at an output time: Some(the stop reason) when the relative rate of
+/// change of the kinetic energy, |dE/dt| / E, fell below the scene's `time.steady_tol`, measured
+/// over the last [`STEADY_WINDOW`] outputs and over the last half of them (both must pass).
+/// Between two consecutive outputs the kinetic energy of a particle flow fluctuates: the Re 10000
+/// cavity, still gaining 0.2% per L/U, once showed a two-sample rate of 9e-6 1/s and was stopped
+/// as steady at 118 L/U (docs/validation.md).
+pub fn steady_state(scene: &Scene, history: &[Diagnostics]) -> Option<String> {
+    let n = history.len();
+    if !(scene.time.steady_tol > 0.0) || n <= STEADY_WINDOW {
         return None;
     }
-    let rate = ((d.kinetic_energy - prev.kinetic_energy) / (d.t - prev.t)).abs() / d.kinetic_energy;
-    (rate < scene.time.steady_tol).then(|| {
-        format!("steady state: |dE/dt|/E = {rate:.2e} 1/s < {:.1e} at t = {:.4} s", scene.time.steady_tol, d.t)
+    let d = &history[n - 1];
+    if !(d.kinetic_energy > 0.0) {
+        return None;
+    }
+    let rate = |lag: usize| {
+        let p = &history[n - 1 - lag];
+        ((d.kinetic_energy - p.kinetic_energy) / (d.t - p.t)).abs() / d.kinetic_energy
+    };
+    let (r_full, r_half) = (rate(STEADY_WINDOW), rate(STEADY_WINDOW / 2));
+    let r = r_full.max(r_half);
+    (r < scene.time.steady_tol).then(|| {
+        format!(
+            "steady state: |dE/dt|/E = {r:.2e} 1/s < {:.1e} over the last {STEADY_WINDOW} outputs (to t = {:.4} s)",
+            scene.time.steady_tol, d.t
+        )
     })
 }
 
@@ -303,7 +323,6 @@ pub fn run_observed(
         }
         // the watchdog's last check ran at this very state (t_target): reuse it
         let d = last_check;
-        let prev = *history.last().unwrap();
         history.push(d);
         observe(&d, be.as_mut())?;
         if k % vtk_every == 0 || k == n_out {
@@ -323,7 +342,7 @@ pub fn run_observed(
             b.set_position((1000.0 * d.t / t_end) as u64);
             b.set_message(format!("{:.4}/{:.4} s, {:.0} steps/s", d.t, t_end, sps));
         }
-        if let Some(why) = steady_state(scene, &prev, &d) {
+        if let Some(why) = steady_state(scene, &history) {
             steady = true;
             stop_reason = why;
             break;
@@ -381,4 +400,56 @@ pub fn print_counters(c: &crate::backend::Counters) {
         eprintln!("{name:<30} {s:>8.3} {:>9.4} {:>6.1}%", 1e3 * s / c.steps.max(1) as f64, 100.0 * s / total);
     }
     eprintln!("{:<30} {total:>8.3} {:>9.4}", "whole step", 1e3 * total / c.steps.max(1) as f64);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::Diagnostics;
+
+    fn history(samples: &[(f64, f64)]) -> Vec<Diagnostics> {
+        samples.iter().map(|&(t, e)| Diagnostics { t, kinetic_energy: e, ..Default::default() }).collect()
+    }
+
+    fn cavity() -> Scene {
+        Scene::default_cavity().with_overrides(&["time.steady_tol=1e-5".into()]).unwrap()
+    }
+
+    /// The last 1 L/U of the Re 10000 cavity at 512^2 (H100, scripts/gpu_session16.sh): the energy
+    /// still rises 1.8e-3 per L/U, but the last two samples differ by 3e-8, which the old
+    /// two-sample test took for a steady state.
+    #[test]
+    fn a_fluctuation_between_two_outputs_is_not_a_steady_state() {
+        let e = [
+            3.338721871e-2,
+            3.339405550e-2,
+            3.340236047e-2,
+            3.341147968e-2,
+            3.341806981e-2,
+            3.342761546e-2,
+            3.343452741e-2,
+            3.344251856e-2,
+            3.344620237e-2,
+            3.344772174e-2,
+            3.344775195e-2,
+        ];
+        let s: Vec<(f64, f64)> = e.iter().enumerate().map(|(k, &e)| (117.0 + 0.1 * k as f64, e)).collect();
+        let h = history(&s);
+        let two = ((e[10] - e[9]) / 0.1).abs() / e[10];
+        assert!(two < 1e-5, "the two-sample rate {two:e} is the false positive this test is about");
+        assert_eq!(steady_state(&cavity(), &h), None);
+    }
+
+    #[test]
+    fn a_flat_energy_is_a_steady_state_once_the_window_is_full() {
+        // +-1e-7 relative noise on a constant: |dE/dt|/E ~ 2e-6 1/s over 1 s
+        let s: Vec<(f64, f64)> =
+            (0..=12).map(|k| (0.1 * k as f64, 0.02 * (1.0 + if k % 2 == 0 { 1e-7 } else { -1e-7 }))).collect();
+        let sc = cavity();
+        assert_eq!(steady_state(&sc, &history(&s[..STEADY_WINDOW])), None, "window not full yet");
+        let why = steady_state(&sc, &history(&s)).expect("steady");
+        assert!(why.contains("over the last 10 outputs"), "{why}");
+        let off = Scene::default_cavity().with_overrides(&["time.steady_tol=0".into()]).unwrap();
+        assert_eq!(steady_state(&off, &history(&s)), None, "steady_tol = 0 runs to t_end");
+    }
 }

@@ -268,9 +268,9 @@ impl ProfileAverage {
     }
 }
 
-/// Averaging window of the cavity validation: the last 1 L/U of the run, sampled at every
-/// output time (0.1 L/U in the case files), so the profiles are those of the steady flow
-/// rather than one noisy particle snapshot.
+/// Averaging window of the cavity validation: the last 1 L/U of the run (up to t_end, or to a
+/// steady-state stop), sampled at every output time (0.1 L/U in the case files), so the
+/// profiles are those of the steady flow rather than one noisy particle snapshot.
 pub const AVERAGE_WINDOW: f64 = 1.0;
 
 /// A cavity run with its time-averaged profiles.
@@ -296,14 +296,28 @@ pub fn run_case_against(
     let set = crate::setup::particles(scene)?;
     let params = crate::setup::params(scene, set.len())?;
     let lid = scene.max_wall_speed();
-    let t0 = scene.time.t_end - AVERAGE_WINDOW;
     let mut avg = ProfileAverage::against(reference, re, scene.dim as usize)?;
+    // the outputs of the last AVERAGE_WINDOW before the run's end, which is t_end or, with a
+    // steady-state stop, earlier: the snapshots of the last window's outputs are kept
+    let t0 = scene.time.t_end - AVERAGE_WINDOW;
+    let early_stop = scene.time.steady_tol > 0.0;
+    let keep = (AVERAGE_WINDOW / scene.output_interval()).ceil().min(1e6) as usize + 2;
+    let mut recent: std::collections::VecDeque<(f64, crate::backend::Snapshot)> = Default::default();
     let result = crate::solver::run_observed(scene, opts, |d, be| {
-        if d.t >= t0 - 1e-9 {
-            avg.add(&params, &be.snapshot()?, lid);
+        if early_stop || d.t >= t0 - 1e-9 {
+            recent.push_back((d.t, be.snapshot()?));
+            if recent.len() > keep {
+                recent.pop_front();
+            }
         }
         Ok(())
     })?;
+    let t_last = result.history.last().map_or(scene.time.t_end, |d| d.t);
+    for (t, s) in &recent {
+        if *t >= t_last - AVERAGE_WINDOW - 1e-9 {
+            avg.add(&params, s, lid);
+        }
+    }
     if avg.samples == 0 {
         avg.add(&params, &result.last, lid);
     }
