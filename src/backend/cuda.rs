@@ -404,12 +404,18 @@ pub struct Cuda {
 }
 
 /// Threads per particle for density and forces: enough groups to give every SM ~1024 threads,
-/// a power of two in 1..=32 (1 once N alone fills the GPU).
+/// a power of two in 1..=32, and 2 while N gives every SM 512-1024 threads (1 beyond). The
+/// second rule is measured on the paper case (262,144 particles, H100: 0.2047 against 0.2148
+/// ms/step in the developed flow; 1M particles are 15% slower with 2, so 1 stays from there).
 pub fn threads_per_particle(n: usize, sms: usize) -> u32 {
-    let want = (sms * 1024) / n.max(1);
+    let n = n.max(1);
+    let want = (sms * 1024) / n;
     let mut t = 1u32;
     while (t as usize) * 2 <= want && t < 32 {
         t *= 2;
+    }
+    if t == 1 && 2 * sms * 1024 >= n {
+        t = 2;
     }
     t
 }
@@ -1217,4 +1223,17 @@ pub fn compile_all_nvrtc(arch: &'static str) -> Result<Vec<(String, usize)>> {
         out.push((name.to_string(), text.len()));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tpp_tests {
+    #[test]
+    fn threads_per_particle_rule() {
+        // 132 SMs (H100 SXM): the sizes measured in docs/performance.md
+        let t = |n| super::threads_per_particle(n, 132);
+        assert_eq!([t(4096), t(16384), t(65536), t(262144), t(1048576), t(4194304)], [32, 8, 2, 2, 1, 1]);
+        assert_eq!(t(270_336), 2); // 2 x 132 x 1024: the last N with two
+        assert_eq!(t(270_337), 1);
+        assert_eq!(t(0), 32);
+    }
 }
