@@ -183,3 +183,24 @@ fn help_and_version_succeed() {
     assert_ok(&o, "sphgpu --version");
     assert!(String::from_utf8_lossy(&o.stdout).contains(env!("CARGO_PKG_VERSION")));
 }
+
+/// `--fast-math` changes only the CUDA kernels: with the CPU backend the run says so and gives
+/// the same result, bit for bit, as without it.
+#[test]
+fn fast_math_on_the_cpu_backend_is_a_note_and_changes_nothing() {
+    let tmp = TempDir::new("fastmath");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut a = vec!["run", "--backend", "cpu", "-q", "--t-end", "0.02", "--set", "particles.resolution=16"];
+        a.extend_from_slice(extra);
+        a.extend(["--out", out.to_str().unwrap()]);
+        sphgpu(&a)
+    };
+    let (a, b) = (tmp.path().join("ieee"), tmp.path().join("fast"));
+    let o = run(&a, &[]);
+    assert_ok(&o, "sphgpu run");
+    let o = run(&b, &["--fast-math"]);
+    assert_ok(&o, "sphgpu run --fast-math");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("note: --fast-math changes the CUDA kernels only"), "{err}");
+    assert_eq!(diagnostics(&a), diagnostics(&b), "the CPU backend must not change with --fast-math");
+}
