@@ -3,8 +3,9 @@
 # docs/validation.md (2-core development machine, 2 rayon threads; ~30 minutes, most of it the
 # 80-across validation runs). Writes docs/results/droplet-*-cpu.csv; then run `sphgpu docs`.
 #
-#   scripts/cpu_droplet_records.sh                  # everything
+#   scripts/cpu_droplet_records.sh                  # the default stages: csf refit rest resolution
 #   STAGES="csf refit" scripts/cpu_droplet_records.sh
+#   STAGES=conditioning scripts/cpu_droplet_records.sh   # the amplitude / Ohnesorge experiment
 #
 # S is the sphgpu binary, EX the folder of the example binaries (`cargo build --release
 # --examples`); copy them elsewhere first if target/ is being rebuilt while this runs.
@@ -138,4 +139,19 @@ with open(f"{R}/droplet-resolution-cpu.csv", "w", newline="") as f:
             out += [r[k] for k in keys]
         w.writerow([n, int(float(r["particles"]))] + out)
 EOF
+fi
+
+if has conditioning; then
+  # not in the default STAGES (~6 minutes): the 60-across case with the initial amplitude u0
+  # tripled, the viscosities quartered (Oh 0.235 -> 0.059; ratio 100 kept), and both, to see
+  # which change makes the period measurable (docs/validation.md, "What would make it
+  # measurable") -> droplet-conditioning-{amp3,visc4,amp3-visc4}-cpu.csv
+  AMP=(--set initial_velocity.amplitude=1.92022737)
+  VISC=(--set phase.1.viscosity=0.02538762 --set phase.0.viscosity=0.0002538762)
+  for v in amp3 visc4 amp3-visc4; do
+    case $v in amp3) set=("${AMP[@]}") ;; visc4) set=("${VISC[@]}") ;; *) set=("${AMP[@]}" "${VISC[@]}") ;; esac
+    "$S" validate droplet --backend cpu -q --resolution 60 --periods 2.5 --sigma 1 "${set[@]}" \
+      --out "$T/$v" 2>&1 | grep -E "^1 |worst" | sed "s/^/$v /" || true
+    cp "$T/$v/droplet_sweep.csv" "$R/droplet-conditioning-$v-cpu.csv"
+  done
 fi
