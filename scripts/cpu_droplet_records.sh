@@ -142,16 +142,20 @@ EOF
 fi
 
 if has conditioning; then
-  # not in the default STAGES (~6 minutes): the 60-across case with the initial amplitude u0
+  # not in the default STAGES (~12 minutes): the 60-across case with the initial amplitude u0
   # tripled, the viscosities quartered (Oh 0.235 -> 0.059; ratio 100 kept), and both, to see
-  # which change makes the period measurable (docs/validation.md, "What would make it
-  # measurable") -> droplet-conditioning-{amp3,visc4,amp3-visc4}-cpu.csv
+  # which change makes the period measurable, and the case with both at 40 and 80 across too
+  # (docs/validation.md) -> droplet-conditioning-{amp3,visc4}-cpu.csv,
+  # droplet-conditioning-amp3-visc4-{40,60,80}-cpu.csv
   AMP=(--set initial_velocity.amplitude=1.92022737)
   VISC=(--set phase.1.viscosity=0.02538762 --set phase.0.viscosity=0.0002538762)
-  for v in amp3 visc4 amp3-visc4; do
-    case $v in amp3) set=("${AMP[@]}") ;; visc4) set=("${VISC[@]}") ;; *) set=("${AMP[@]}" "${VISC[@]}") ;; esac
-    "$S" validate droplet --backend cpu -q --resolution 60 --periods 2.5 --sigma 1 "${set[@]}" \
-      --out "$T/$v" 2>&1 | grep -E "^1 |worst" | sed "s/^/$v /" || true
-    cp "$T/$v/droplet_sweep.csv" "$R/droplet-conditioning-$v-cpu.csv"
+  for v in amp3:60 visc4:60 amp3-visc4:40 amp3-visc4:60 amp3-visc4:80; do
+    name=${v%%:*} n=${v##*:}
+    case $name in amp3) set=("${AMP[@]}") ;; visc4) set=("${VISC[@]}") ;; *) set=("${AMP[@]}" "${VISC[@]}") ;; esac
+    "$S" validate droplet --backend cpu -q --resolution "$n" --periods 2.5 --sigma 1 "${set[@]}" \
+      --out "$T/$name$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/$name N$n /" || true
+    f=$R/droplet-conditioning-$name-cpu.csv
+    [ "$name" = amp3-visc4 ] && f=$R/droplet-conditioning-$name-$n-cpu.csv
+    cp "$T/$name$n/droplet_sweep.csv" "$f"
   done
 fi
