@@ -4,6 +4,8 @@
 # at 16k-1M, relaxed float options (flush-to-zero, approximate sqrt and division) with their
 # parity and Re = 100 accuracy, on the paper case and the 2D and 3D sweeps.
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
+# NB_PIPELINE was removed after this run (no gain), so its -DNB_PIPELINE=1/2 lines now measure
+# the plain loop; the log docs/results/gpu-run-h100-session12.log is the record.
 set -u -o pipefail
 . "$(dirname "$0")/gpu_env.sh"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"

@@ -4,6 +4,9 @@
 # 3D single-phase box body capped at 64 registers (default) against unbounded (=255); a
 # 56-register cap on the 2D body; threads per particle in the developing cavity flow; and the
 # GPU tests of what changed. Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
+# The packed positions (POS_PACKED) were removed after this run (slower), so the -DPOS_PACKED=0
+# lines now measure the same kernels as the default; the 3D lines failed (1048576 is not a cube;
+# gpu_session15.sh reran them); the log docs/results/gpu-run-h100-session14.log is the record.
 set -u -o pipefail
 . "$(dirname "$0")/gpu_env.sh"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
