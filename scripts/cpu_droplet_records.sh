@@ -149,9 +149,15 @@ if has conditioning; then
   # droplet-conditioning-amp3-visc4-{40,60,80}-cpu.csv
   AMP=(--set initial_velocity.amplitude=1.92022737)
   VISC=(--set phase.1.viscosity=0.02538762 --set phase.0.viscosity=0.0002538762)
-  for v in amp3:60 visc4:60 amp3-visc4:40 amp3-visc4:60 amp3-visc4:80; do
+  LAP=(--set 'viscous_term="laplacian"')
+  for v in amp3:60 visc4:60 amp3-visc4:40 amp3-visc4:60 amp3-visc4:80 amp3-visc4-60-laplacian:60; do
     name=${v%%:*} n=${v##*:}
-    case $name in amp3) set=("${AMP[@]}") ;; visc4) set=("${VISC[@]}") ;; *) set=("${AMP[@]}" "${VISC[@]}") ;; esac
+    case $name in
+      amp3) set=("${AMP[@]}") ;;
+      visc4) set=("${VISC[@]}") ;;
+      *laplacian) set=("${AMP[@]}" "${VISC[@]}" "${LAP[@]}") ;;
+      *) set=("${AMP[@]}" "${VISC[@]}") ;;
+    esac
     "$S" validate droplet --backend cpu -q --resolution "$n" --periods 2.5 --sigma 1 "${set[@]}" \
       --out "$T/$name$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/$name N$n /" || true
     f=$R/droplet-conditioning-$name-cpu.csv
