@@ -430,7 +430,7 @@ pub const CAVITY3D_RE100_BOUND: f64 = 0.02;
 pub const CAVITY3D_RE1000_BOUND: f64 = 0.04;
 
 fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
-    if c.fast_math && c.backend == BackendChoice::Cpu {
+    if c.fast_math && c.backend.resolve() != BackendChoice::Cuda {
         eprintln!("note: --fast-math changes the CUDA kernels only; the CPU backend stays IEEE float32");
     }
     if let Some(t) = c.threads {
