@@ -51,11 +51,25 @@ struct View<'a, const D: usize> {
     start: &'a [u32],
 }
 
+/// `x.floor() as i32` without the libm call: the x86-64 baseline has no SSE4.1 `roundss`, so
+/// `f32::floor` is a call to `floorf`, 6% of a CPU step in the neighbour loop's row clipping
+/// (perf, 65,536 particles). The same value for every f32: truncation toward zero corrected
+/// down for negative non-integers; NaN and the saturating ends behave as the cast after floorf.
+#[inline(always)]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
 #[inline(always)]
 fn cell_coord<const D: usize>(p: &Params, x: &[f32; D]) -> [i32; D] {
     let mut c = [0i32; D];
     for k in 0..D {
-        let v = ((x[k] - p.box_lo[k]) * p.inv_cell[k]).floor() as i32;
+        let v = floor_i32((x[k] - p.box_lo[k]) * p.inv_cell[k]);
         c[k] = v.clamp(0, p.ncell[k] as i32 - 1);
     }
     c
@@ -206,8 +220,8 @@ fn row_gap(p: &Params, k: usize, row: i32, xk: f32) -> f32 {
 fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32, m: i32) -> (i32, i32) {
     let x0 = if p.periodic & 1 == 0 { x0.max(p.box_lo[0]).min(p.box_hi[0]) } else { x0 };
     let hw = hw2.sqrt() + CLIP_PAD * p.cell_size[0];
-    let lo = ((x0 - hw - p.box_lo[0]) * p.inv_cell[0]).floor() as i32;
-    let hi = ((x0 + hw - p.box_lo[0]) * p.inv_cell[0]).floor() as i32;
+    let lo = floor_i32((x0 - hw - p.box_lo[0]) * p.inv_cell[0]);
+    let hi = floor_i32((x0 + hw - p.box_lo[0]) * p.inv_cell[0]);
     (lo.max(c0 - m), hi.min(c0 + m))
 }
 
@@ -891,5 +905,23 @@ impl<const D: usize> Backend for Cpu<D> {
             + 4 * (self.phase.len() + self.phase_tmp.len() + self.kappa.len()) as u64
             + 4 * d * (self.gradc.len() + self.shift.len()) as u64
             + 4 * self.cell_start.len() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn floor_i32_is_floor_then_cast_for_every_kind_of_value() {
+        let mut xs =
+            vec![0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, 1e-30, -1e-30, 2.5e9, -2.5e9, 2147483520.0, -2147483648.0];
+        xs.extend([f32::NAN, f32::INFINITY, f32::NEG_INFINITY, f32::MAX, f32::MIN, f32::EPSILON, -f32::EPSILON]);
+        // a sweep through the cell-index range, with the neighbours of every integer
+        for k in -3000..3000 {
+            let x = k as f32 * 0.37;
+            xs.extend([x, x.next_up(), x.next_down(), k as f32, (k as f32).next_up(), (k as f32).next_down()]);
+        }
+        for x in xs {
+            assert_eq!(super::floor_i32(x), x.floor() as i32, "x = {x:e}");
+        }
     }
 }
