@@ -180,7 +180,7 @@ extern "C" __global__ void curvature_3d(ST_ARGS) {
 
 // FULL = false: the single-phase body (no phase ids, CSF or shifting), chosen by the host for
 // scenes without them; the extra accumulators and loads of the full body cost registers
-// (forces_2d: 88 unbounded) even when their branches are never taken.
+// (forces_2d: 85 unbounded) even when their branches are never taken.
 template <int D, bool FULL, bool PER>
 __device__ void forces(const Params& P, const float* const* x, const float* const* v,
                        const unsigned* __restrict__ cell_start, const float2* __restrict__ pterm, float* const* acc,
@@ -363,13 +363,13 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
 
 // Four bodies per dimension, chosen by the host from the scene: forces_* (everything),
 // forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting) and
-// forces_plain_box_* (both). Registers on sm_90 (ptxas) 2D / 3D: 88 unbounded, capped at 64 /
-// 92; box 64 (capped) / 84; plain 71 / 84; plain box 60 / 70: the unused branches cost registers
-// even when never taken. The plain box bodies made the paper case 0.2149 ms/step against 0.2658
-// with the full ones (H100, same call; docs/performance.md).
-// The full 2D bodies are capped at FORCES_2D_MAXNREG = 64 registers (44 B of spill stores):
-// faster than 72 at every N from 4096 to 262,144 on an H200 and than the unbounded kernel (H100
-// paper case, previous version: 0.2660 against 0.2839 ms/step); docs/performance.md.
+// forces_plain_box_* (both). Registers on sm_90 (ptxas, unbounded) 2D / 3D: 85 / 92; box 75 / 84;
+// plain 71 / 84; plain box 60 / 70: the unused branches cost registers even when never taken.
+// The plain box bodies made the paper case 0.2149 ms/step against 0.2658 with the full ones
+// (H100, same call; docs/performance.md).
+// The full 2D bodies are capped at FORCES_2D_MAXNREG = 64 registers (forces_2d: 40 B of spill
+// stores): faster than 72 at every N from 4096 to 262,144 on an H200 and than the unbounded
+// kernel (H100 paper case, previous version: 0.2660 against 0.2839 ms/step); docs/performance.md.
 #ifndef FORCES_2D_MAXNREG
 #define FORCES_2D_MAXNREG 64
 #endif

@@ -89,6 +89,10 @@ impl Params {
     pub fn dim(&self) -> usize {
         self.dim as usize
     }
+    /// Largest kinematic viscosity mu / rho0 of the phases (m^2/s): the viscous time-step limit.
+    pub fn nu_max(&self) -> f32 {
+        (0..self.nphase as usize).map(|i| self.mu[i] / self.rho0[i]).fold(0.0f32, f32::max)
+    }
     /// Phase of particle i given the (possibly empty, single-phase) phase array.
     #[inline(always)]
     pub fn phase_of(phase: &[u32], i: usize) -> usize {

@@ -812,7 +812,7 @@ impl<const D: usize> Backend for Cpu<D> {
             D,
             bytemuck::cast_slice(&self.x),
             bytemuck::cast_slice(&self.v),
-            &self.sigma,
+            super::Density::Number(&self.sigma),
             &self.phase,
             &self.p,
         );

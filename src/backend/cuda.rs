@@ -48,8 +48,9 @@ const SCAN_THREADS: u32 = 1024;
 const CELL_TILE: u32 = 4096;
 /// Grids of at most this many cells are scanned by the last block of kick_drift (no launch).
 const FUSED_SCAN_CELLS: usize = 8192;
-/// Steps per captured CUDA graph.
+/// Steps per captured CUDA graph (even, so a graph ends on the position buffer it starts from).
 const GRAPH_STEPS: u64 = 16;
+const _: () = assert!(GRAPH_STEPS % 2 == 0);
 
 /// The watchdog's on-device reductions; mirrors `struct DiagOut` in kernels/diag.cu.
 #[repr(C)]
@@ -153,21 +154,25 @@ pub struct Kernels {
 /// NVRTC options of `--fast-math`: flush-to-zero, approximate square root and division.
 pub const FAST_MATH_OPTS: [&str; 3] = ["-ftz=true", "-prec-sqrt=false", "-prec-div=false"];
 
+/// The NVRTC options beyond `--std=c++17`, as compiled and as named in the kernel origin:
+/// `--fast-math`'s, then SPHGPU_NVRTC_OPTS (extra options for experiments, e.g.
+/// "--maxrregcount=64", space-separated; docs/performance.md records what they measured).
+fn extra_nvrtc_options(fast_math: bool) -> Vec<String> {
+    let mut o: Vec<String> = if fast_math { FAST_MATH_OPTS.map(String::from).to_vec() } else { Vec::new() };
+    if let Ok(extra) = std::env::var("SPHGPU_NVRTC_OPTS") {
+        o.extend(extra.split_whitespace().map(String::from));
+    }
+    o
+}
+
 fn compile_nvrtc(name: &str, src: &str, cc: (i32, i32), fast_math: bool) -> Result<String> {
     // SAFETY: only probes whether the shared library can be opened.
     if !unsafe { cudarc::nvrtc::sys::is_culib_present() } {
         bail!("kernel module `{name}` needs NVRTC (libnvrtc.so) at run time, and none was found: install the CUDA toolkit's NVRTC, or build on a machine with nvcc so the PTX is embedded");
     }
     let arch: &'static str = Box::leak(format!("compute_{}{}", cc.0, cc.1).into_boxed_str());
-    // SPHGPU_NVRTC_OPTS: extra NVRTC options for experiments (e.g. "--maxrregcount=64"),
-    // space-separated; docs/performance.md records what they measured
     let mut options = vec!["--std=c++17".to_string()];
-    if fast_math {
-        options.extend(FAST_MATH_OPTS.map(String::from));
-    }
-    if let Ok(extra) = std::env::var("SPHGPU_NVRTC_OPTS") {
-        options.extend(extra.split_whitespace().map(String::from));
-    }
+    options.extend(extra_nvrtc_options(fast_math));
     let opts = cudarc::nvrtc::CompileOptions { arch: Some(arch), options, ..Default::default() };
     let ptx = cudarc::nvrtc::compile_ptx_with_opts(nvrtc_source(src), opts)
         .map_err(|e| anyhow!("NVRTC failed on kernels/{name}.cu: {e}"))?;
@@ -195,10 +200,7 @@ pub fn load_kernels(ctx: &Arc<CudaContext>, fast_math: bool) -> Result<Kernels> 
             Some(m) => m,
             None => {
                 let p = compile_nvrtc(name, src, cc, fast_math)?;
-                let mut extra = std::env::var("SPHGPU_NVRTC_OPTS").map(|o| format!(" {o}")).unwrap_or_default();
-                if fast_math {
-                    extra = format!(" {}{extra}", FAST_MATH_OPTS.join(" "));
-                }
+                let extra: String = extra_nvrtc_options(fast_math).iter().map(|o| format!(" {o}")).collect();
                 origins.push(format!("NVRTC (compute_{}{}{extra})", cc.0, cc.1));
                 ctx.load_module(cudarc::nvrtc::Ptx::from_src(p))
                     .map_err(|e| drv(e, &format!("loading module {name}")))?
@@ -394,7 +396,8 @@ pub struct Cuda {
     /// The density and force kernels this scene runs (`body_kernels`).
     density_kernel: String,
     forces_kernel: String,
-    graphs: HashMap<(usize, u64), cudarc::driver::CudaGraph>,
+    /// The GRAPH_STEPS-step graph for each starting position buffer.
+    graphs: HashMap<usize, cudarc::driver::CudaGraph>,
     profile: bool,
     counters: Counters,
     memory: u64,
@@ -448,7 +451,7 @@ fn fname(base: &str, dim: usize) -> String {
 
 /// The density and force kernels a scene needs (kernels/sph.cu): `_plain` without phases, CSF
 /// and shifting, `_box` without a periodic axis. The leaner bodies use fewer registers
-/// (forces, 2D: 60 against 88 unbounded), so a scene runs only the physics it has.
+/// (forces, 2D: 60 against 85 unbounded), so a scene runs only the physics it has.
 /// Experiment switch SPHGPU_BODY=full: the full bodies whatever the scene (docs/performance.md).
 pub fn body_kernels(p: &Params) -> (String, String) {
     let d = p.dim as usize;
@@ -588,14 +591,13 @@ impl Cuda {
         let bufs = alloc_buffers(&stream, params, n, dim, free0, per_particle as usize)?;
         let (free1, _) = ctx.mem_get_info().map_err(|e| drv(e, "reading free memory"))?;
         let ptrs = ptrs_of(&bufs, &stream, dim);
-        let nu_max = (0..params.nphase as usize).map(|i| params.mu[i] / params.rho0[i]).fold(0.0f32, f32::max);
         let limits = StepLimits {
             dt_fixed: st.dt_fixed,
             cfl: st.limits.cfl,
             visc: st.limits.viscous,
             force: st.limits.force,
             c0: st.c0,
-            nu_max: nu_max as f64,
+            nu_max: params.nu_max() as f64,
             h: params.h as f64,
             dt_surface: st.dt_surface,
         };
@@ -611,6 +613,7 @@ impl Cuda {
         // experiment switch (docs/performance.md): SPHGPU_CELL_RANGES=scan skips the paper's
         // cell-range kernel
         let paper_cell_ranges = std::env::var("SPHGPU_CELL_RANGES").map_or(true, |s| s != "scan");
+        let (density_kernel, forces_kernel) = body_kernels(params);
         let mut me = Cuda {
             ctx: ctx.clone(),
             stream: stream.clone(),
@@ -629,8 +632,8 @@ impl Cuda {
             tpp,
             fuse_scan,
             paper_cell_ranges,
-            density_kernel: body_kernels(params).0,
-            forces_kernel: body_kernels(params).1,
+            density_kernel,
+            forces_kernel,
             graphs: HashMap::new(),
             profile,
             counters: Counters::default(),
@@ -688,8 +691,8 @@ impl Cuda {
         Ok(self.host)
     }
 
-    /// Copy a buffer to the host and wait for it.
-    fn download<T: DeviceRepr>(&self, b: &CudaSlice<T>, what: &str) -> Result<Vec<T>> {
+    /// Copy a buffer (or a view of one) to the host and wait for it.
+    fn download<T: DeviceRepr, B: cudarc::driver::DevicePtr<T>>(&self, b: &B, what: &str) -> Result<Vec<T>> {
         let v = self.stream.clone_dtoh(b).map_err(|e| drv(e, what))?;
         self.stream.synchronize().map_err(|e| drv(e, what))?;
         Ok(v)
@@ -697,10 +700,7 @@ impl Cuda {
 
     /// The first n entries of a per-particle buffer (its capacity may be larger).
     fn field<T: DeviceRepr>(&self, b: &CudaSlice<T>, what: &str) -> Result<Vec<T>> {
-        let n = (self.n as usize).min(b.len());
-        let v = self.stream.clone_dtoh(&b.slice(0..n)).map_err(|e| drv(e, what))?;
-        self.stream.synchronize().map_err(|e| drv(e, what))?;
-        Ok(v)
+        self.download(&b.slice(0..(self.n as usize).min(b.len())), what)
     }
 
     /// Enqueue one whole step starting from position buffer `par`. With `events`, record an
@@ -873,40 +873,37 @@ impl Cuda {
         }
         let mut left = count;
         while left > 0 {
-            if self.profile {
+            if self.profile || left < GRAPH_STEPS {
+                // a lone step (profiling; the last before an output; every step of an MPI rank,
+                // whose particle count changes each time): launched directly, no graph to capture
                 let mut ev = Vec::new();
-                self.enqueue_step(self.parity, Some(&mut ev))?;
-                self.stream.synchronize().map_err(|e| drv(e, "a step"))?;
-                let ms = |a: usize, b: usize| -> Duration {
-                    Duration::from_secs_f64(ev[a].elapsed_ms(&ev[b]).unwrap_or(0.0) as f64 / 1e3)
-                };
-                self.counters.integrate += ms(0, 1);
-                self.counters.sort += ms(1, 2);
-                self.counters.cell_ranges += ms(2, 3);
-                self.counters.density += ms(3, 4);
-                self.counters.surface_tension += ms(4, 5);
-                self.counters.forces += ms(5, 6); // includes the dt reduction (fused)
+                self.enqueue_step(self.parity, self.profile.then_some(&mut ev))?;
+                if self.profile {
+                    self.stream.synchronize().map_err(|e| drv(e, "a step"))?;
+                    let ms = |a: usize, b: usize| -> Duration {
+                        Duration::from_secs_f64(ev[a].elapsed_ms(&ev[b]).unwrap_or(0.0) as f64 / 1e3)
+                    };
+                    self.counters.integrate += ms(0, 1);
+                    self.counters.sort += ms(1, 2);
+                    self.counters.cell_ranges += ms(2, 3);
+                    self.counters.density += ms(3, 4);
+                    self.counters.surface_tension += ms(4, 5);
+                    self.counters.forces += ms(5, 6); // includes the dt reduction (fused)
+                }
                 self.parity ^= 1;
                 left -= 1;
                 continue;
             }
-            let chunk = if left >= GRAPH_STEPS { GRAPH_STEPS } else { 1 };
-            if chunk == 1 {
-                // a lone step (the last before an output, or every step of an MPI rank, whose
-                // particle count changes each time): launched directly, no graph to capture
-                self.enqueue_step(self.parity, None)?;
-                self.parity ^= 1;
-                left -= 1;
-                continue;
-            }
-            let key = (self.parity, chunk);
+            // GRAPH_STEPS steps in one graph per starting parity (an even count: the parity after
+            // it is the one before)
+            let key = self.parity;
             if !self.graphs.contains_key(&key) {
                 self.stream
                     .begin_capture(cudarc::driver::sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL)
                     .map_err(|e| drv(e, "beginning graph capture"))?;
                 let mut par = self.parity;
                 let mut r = Ok(());
-                for _ in 0..chunk {
+                for _ in 0..GRAPH_STEPS {
                     r = r.and_then(|_| self.enqueue_step(par, None));
                     par ^= 1;
                 }
@@ -919,10 +916,7 @@ impl Cuda {
                 self.graphs.insert(key, g);
             }
             self.graphs[&key].launch().map_err(|e| drv(e, "launching the step graph"))?;
-            if chunk % 2 == 1 {
-                self.parity ^= 1;
-            }
-            left -= chunk;
+            left -= GRAPH_STEPS;
         }
         Ok(())
     }

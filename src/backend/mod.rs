@@ -113,22 +113,34 @@ pub struct FieldStats {
     pub max_compression: f64,
 }
 
-/// Reduce interleaved positions and velocities (`dim` components each) and number densities;
-/// `phase` is empty for single-phase scenes.
-pub fn reduce_fields(dim: usize, pos: &[f32], vel: &[f32], sigma: &[f32], phase: &[u32], p: &Params) -> FieldStats {
+/// The density field a reduction gets: number densities sigma (the backends' own arrays) or
+/// mass densities rho = m sigma (a [`Snapshot`]'s).
+#[derive(Clone, Copy)]
+pub enum Density<'a> {
+    Number(&'a [f32]),
+    Mass(&'a [f32]),
+}
+
+/// Reduce interleaved positions and velocities (`dim` components each) and densities; `phase`
+/// is empty for single-phase scenes.
+pub fn reduce_fields(dim: usize, pos: &[f32], vel: &[f32], density: Density, phase: &[u32], p: &Params) -> FieldStats {
     use rayon::prelude::*;
-    let n = sigma.len();
+    let (n, dens) = match density {
+        Density::Number(s) | Density::Mass(s) => (s.len(), s),
+    };
+    let number = matches!(density, Density::Number(_));
     let (ke, u2max, devmax, devsum, nonfin, comp) = (0..n)
         .into_par_iter()
         .with_min_len(4096)
         .map(|i| {
             let v = &vel[i * dim..(i + 1) * dim];
             let x = &pos[i * dim..(i + 1) * dim];
-            let s = sigma[i];
+            let s = dens[i];
             let ph = Params::phase_of(phase, i);
             let (mass, rho0) = (p.mass[ph] as f64, p.rho0[ph] as f64);
             let u2: f64 = v.iter().map(|&c| (c as f64) * (c as f64)).sum();
-            let rel = mass * s as f64 / rho0 - 1.0;
+            let rho = if number { mass * s as f64 } else { s as f64 };
+            let rel = rho / rho0 - 1.0;
             let dev = rel.abs();
             let bad = !(v.iter().chain(x.iter()).all(|c| c.is_finite()) && s.is_finite());
             (0.5 * mass * u2, u2, dev, dev, bad as u64, rel.max(0.0))
@@ -208,13 +220,12 @@ impl Stepping {
         if self.dt_fixed > 0.0 {
             return self.dt_fixed;
         }
-        let nu = (0..p.nphase as usize).map(|i| p.mu[i] / p.rho0[i]).fold(0.0f32, f32::max);
         let c = crate::physics::timestep::candidates(
             &self.limits,
             p.h as f64,
             self.c0,
             (u2max as f64).sqrt(),
-            nu as f64,
+            p.nu_max() as f64,
             (a2max as f64).sqrt(),
         );
         c.min().min(self.dt_surface)

@@ -899,28 +899,24 @@ impl Rank<'_> {
     /// Diagnostics over the own particles of all ranks (neighbour counts are not reduced: the
     /// halo's outer layer is incomplete, so the void and clump checks are off).
     fn diagnostics(&mut self, s: &Snapshot) -> Diagnostics {
-        let d = s.dim;
         let p = &self.params;
-        let (mut ke, mut u2max, mut devmax, mut devsum, mut nonfin, mut comp, mut mass) =
-            (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        for k in 0..s.len() {
-            let ph = (s.phase[k] as usize).min(p.nphase.max(1) as usize - 1);
-            let (m, rho0) = (p.mass[ph] as f64, p.rho0[ph] as f64);
-            let v = &s.vel[k * d..(k + 1) * d];
-            let u2: f64 = v.iter().map(|&c| c as f64 * c as f64).sum();
-            let rel = s.rho[k] as f64 / rho0 - 1.0;
-            ke += 0.5 * m * u2;
-            u2max = u2max.max(u2);
-            devmax = devmax.max(rel.abs());
-            devsum += rel.abs();
-            comp = comp.max(rel.max(0.0));
-            mass += m;
-            let ok = v.iter().chain(&s.pos[k * d..(k + 1) * d]).all(|c| c.is_finite()) && s.rho[k].is_finite();
-            nonfin += (!ok) as u64 as f64;
-        }
+        // the backends' field statistics over the own particles, then summed / maxed over ranks
+        let r = backend::reduce_fields(s.dim, &s.pos, &s.vel, backend::Density::Mass(&s.rho), &s.phase, p);
+        let n = s.len() as f64;
+        let mass: f64 = s.phase.iter().map(|&ph| p.mass[ph as usize] as f64).sum();
         let g = self.comm.all_reduce(
             "diagnostics reduction",
-            &[ke, devsum, nonfin, s.len() as f64, self.crossings as f64, mass, u2max, devmax, comp],
+            &[
+                r.kinetic_energy,
+                r.mean_density_dev * n,
+                r.non_finite as f64,
+                n,
+                self.crossings as f64,
+                mass,
+                r.max_speed,
+                r.max_density_dev,
+                r.max_compression,
+            ],
             &[Op::Sum, Op::Sum, Op::Sum, Op::Sum, Op::Sum, Op::Sum, Op::Max, Op::Max, Op::Max],
         );
         self.total_mass = g[5];
@@ -929,7 +925,7 @@ impl Rank<'_> {
             dt: if self.step == 0 { self.dt_next } else { self.dt_last },
             step: self.step,
             kinetic_energy: g[0],
-            max_speed: g[6].sqrt(),
+            max_speed: g[6],
             max_density_dev: g[7],
             max_compression: g[8],
             mean_density_dev: g[1] / g[3].max(1.0),
