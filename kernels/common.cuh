@@ -19,6 +19,8 @@ struct Params {
     unsigned visc_form;  // 0: Laplacian (Morris / Hu & Adams); 1: Monaghan-Cleary-Gingold, (d + 2)
     unsigned cell_div;   // grid cells per support radius m (rows visited: 2m + 1 per axis)
     float cell_size[3];  // 1 / inv_cell (m)
+    unsigned cell_div_x; // grid cells per support radius along x, m s (particles.x_split = s)
+    float clip_pad_x;    // padding of a row's x clipping (m)
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
@@ -185,7 +187,7 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
     int c[3];
     cell_coord<D>(P, xi, c);
     float s2 = P.support * P.support;
-    const int m = (int)P.cell_div, w = 2 * m + 1;
+    const int m = (int)P.cell_div, w = 2 * m + 1, mx = (int)P.cell_div_x;
     const int nrow = (D == 2) ? w : w * w;
     const int nx = (int)P.ncell[0];
     const int nseg = (per & 1u) ? 3 : 1;
@@ -211,9 +213,9 @@ __device__ __forceinline__ void for_each_neighbour(const Params& P, const float*
         // on a walled axis clamp x into the box first: a particle past a wall sits in the edge
         // cell (cell_coord clamps it), and its own cell and its neighbours' must stay in the span
         float x0 = (per & 1u) ? xi[0] : fminf(fmaxf(xi[0], P.box_lo[0]), P.box_hi[0]);
-        float hw = sqrtf(s2 - gap2) + CLIP_PAD * P.cell_size[0];
-        int xlo = max((int)floorf((x0 - hw - P.box_lo[0]) * P.inv_cell[0]), c[0] - m);
-        int xhi = min((int)floorf((x0 + hw - P.box_lo[0]) * P.inv_cell[0]), c[0] + m);
+        float hw = sqrtf(s2 - gap2) + P.clip_pad_x;
+        int xlo = max((int)floorf((x0 - hw - P.box_lo[0]) * P.inv_cell[0]), c[0] - mx);
+        int xhi = min((int)floorf((x0 + hw - P.box_lo[0]) * P.inv_cell[0]), c[0] + mx);
         // up to three x segments: the cells inside the box, and across a periodic seam the
         // wrapped cells below 0 and above nx - 1
         for (int sg = 0; sg < nseg; ++sg) {

@@ -118,6 +118,9 @@ pub struct BenchConfig {
     /// Neighbour-grid cells per support radius of every point (particles.cells_per_support);
     /// None = the scene default.
     pub cells_per_support: Option<u32>,
+    /// Grid cells along x per transverse cell of every point (particles.x_split); None = the
+    /// scene default.
+    pub x_split: Option<u32>,
     /// CUDA kernels with relaxed float arithmetic (`BackendOptions::fast_math`).
     pub fast_math: bool,
     /// Timed steps per point; None = about [`TARGET_SECONDS`] of wall time per point.
@@ -142,6 +145,7 @@ impl Default for BenchConfig {
             block_sweep_n: DEFAULT_BLOCK_SWEEP_N,
             h_over_dr: vec![2.0],
             cells_per_support: None,
+            x_split: None,
             fast_math: false,
             steps: None,
             warmup: 10,
@@ -186,11 +190,13 @@ pub struct BenchRow {
     pub kernels: String,
     /// Neighbour-grid cells per support radius (1 = the paper's 2h cells).
     pub cells_per_support: u32,
+    /// Grid cells along x per transverse cell.
+    pub x_split: u32,
 }
 
 /// The columns of `bench.csv`, in order.
 pub const CSV_HEADER: &str = "sweep,backend,device,dim,n,h_over_dr,block_size,threads,warmup,steps,dt,seconds,\
-ms_per_step,particle_steps_per_s,memory_bytes,bytes_per_particle,mib_per_million,kernels,cells_per_support";
+ms_per_step,particle_steps_per_s,memory_bytes,bytes_per_particle,mib_per_million,kernels,cells_per_support,x_split";
 
 /// One planned point.
 #[derive(Clone, Debug)]
@@ -338,13 +344,22 @@ fn plan(cfg: &BenchConfig) -> Result<Vec<Point>> {
             bail!("--cells-per-support {m}: must be 0 (automatic), 1 (the paper's 2h cells), 2 or 3");
         }
     }
-    // the scene of one point, with the grid override of the configuration
+    if let Some(sx) = cfg.x_split {
+        if sx > 4 {
+            bail!("--x-split {sx}: must be 0 (automatic) or 1 to 4 (grid cells along x per transverse cell)");
+        }
+    }
+    // the scene of one point, with the grid overrides of the configuration
     let scene_at = |n: u64, hr: f64, flag: &str| -> Result<Scene> {
         let s = scene_for_dim(cfg.dim, n, hr, flag)?;
-        match cfg.cells_per_support {
-            Some(m) => s.with_overrides(&[format!("particles.cells_per_support={m}")]),
-            None => Ok(s),
+        let mut set = Vec::new();
+        if let Some(m) = cfg.cells_per_support {
+            set.push(format!("particles.cells_per_support={m}"));
         }
+        if let Some(sx) = cfg.x_split {
+            set.push(format!("particles.x_split={sx}"));
+        }
+        s.with_overrides(&set)
     };
     let mut points = Vec::new();
     for &be in &backends {
@@ -458,6 +473,7 @@ fn run_point(p: &Point, cfg: &BenchConfig) -> Result<BenchRow> {
         mib_per_million: bpp * 1e6 / (1u64 << 20) as f64,
         kernels: info.kernels.unwrap_or_else(|| "rayon".into()),
         cells_per_support: crate::setup::cells_per_support(&p.scene, n as usize),
+        x_split: crate::setup::x_split(&p.scene, n as usize),
     })
 }
 
@@ -557,7 +573,7 @@ pub fn csv_text(rows: &[BenchRow]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{:e},{:.6e},{:.6e},{:.6e},{},{:.3},{:.3},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{:e},{:.6e},{:.6e},{:.6e},{},{:.3},{:.3},{},{},{}",
             r.sweep,
             r.backend,
             csv_field(&r.device),
@@ -576,7 +592,8 @@ pub fn csv_text(rows: &[BenchRow]) -> String {
             r.bytes_per_particle,
             r.mib_per_million,
             csv_field(&r.kernels),
-            r.cells_per_support
+            r.cells_per_support,
+            r.x_split
         );
     }
     s
@@ -1017,6 +1034,7 @@ mod tests {
             mib_per_million: 70.0 * 1e6 / 1048576.0,
             kernels: if backend == "cuda" { "NVRTC (compute_90)".into() } else { "rayon".into() },
             cells_per_support: 1,
+            x_split: 1,
         };
         let mut rows = Vec::new();
         for h in [2.0, 1.3] {

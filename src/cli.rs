@@ -265,6 +265,10 @@ pub struct BenchArgs {
     /// count), 1 (the paper's 2h cells), 2 or 3 [default: the scene's, automatic].
     #[arg(long)]
     pub cells_per_support: Option<u32>,
+    /// Grid cells along x per transverse cell of every point: 0 (automatic) or 1 to 4
+    /// [default: the scene's, automatic].
+    #[arg(long)]
+    pub x_split: Option<u32>,
     /// CUDA points with relaxed float arithmetic (as `run --fast-math`).
     #[arg(long)]
     pub fast_math: bool,
@@ -1154,6 +1158,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         block_sweep_n: a.block_sweep_n,
         h_over_dr: a.h_over_dr,
         cells_per_support: a.cells_per_support,
+        x_split: a.x_split,
         fast_math: a.fast_math,
         steps: a.steps,
         warmup: a.warmup,

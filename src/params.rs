@@ -83,6 +83,12 @@ pub struct Params {
     pub cell_div: u32,
     /// Cell size along each axis (m): 1 / inv_cell.
     pub cell_size: [f32; 3],
+    /// Grid cells per support radius along x, m s (`particles.x_split` = s): the x cells are s
+    /// times narrower than the transverse ones, so the clipped rows carry fewer candidates.
+    pub cell_div_x: u32,
+    /// Padding of the x clipping of a row (m): 1e-4 of the transverse cell, far above float32
+    /// rounding, so the clipping never drops a candidate the distance test would keep.
+    pub clip_pad_x: f32,
 }
 
 impl Params {

@@ -178,6 +178,13 @@ pub struct Particles {
     /// measurements). The physics does not change, only the order of the sums.
     #[serde(default)]
     pub cells_per_support: u32,
+    /// Grid cells along x per transverse cell, s: 0 (default) = automatic, 1 to 4. The rows of
+    /// the neighbour search run along x and are clipped to the support circle at whole cells;
+    /// x cells s times narrower (2h/(m s)) clip closer, so fewer candidates fail the distance
+    /// test, at the price of s times more cells to count and scan in the sort. Automatic: see
+    /// [`crate::setup::x_split`]. The physics does not change, only the order of the sums.
+    #[serde(default)]
+    pub x_split: u32,
 }
 
 /// Particle count from which the automatic neighbour grid uses cells of h (m = 2).
@@ -531,6 +538,10 @@ impl Scene {
         let m = self.particles.cells_per_support;
         if m > 3 {
             bail!("particles.cells_per_support = {m}: must be 0 (automatic), 1 (the paper's 2h cells), 2 or 3");
+        }
+        let sx = self.particles.x_split;
+        if sx > 4 {
+            bail!("particles.x_split = {sx}: must be 0 (automatic) or 1 to 4 (grid cells along x per transverse cell)");
         }
         let support = 2.0 * self.h();
         for (k, &side) in self.domain.size.iter().enumerate() {

@@ -117,6 +117,20 @@ pub fn cells_per_support(scene: &Scene, n: usize) -> u32 {
     }
 }
 
+/// Grid cells along x per transverse cell of a scene of `n` particles: the scene's
+/// `particles.x_split`, or when that is 0 (automatic) 2 in 2D and 4 in 3D on the fine grid
+/// (cells_per_support >= 2), else 1. Measured on an H100 (docs/performance.md): at 4M particles
+/// in 2D s = 2 gives +8.5% / +3% particle-steps/s at h/dr 2 / 1.3 (s = 4: +7.5% / 0%, and more
+/// cells to scan); in 3D s = 4 gives +13-24% at 1M and 16.8M.
+pub fn x_split(scene: &Scene, n: usize) -> u32 {
+    match scene.particles.x_split {
+        0 if cells_per_support(scene, n) < 2 => 1,
+        0 if scene.dim == 3 => 4,
+        0 => 2,
+        s => s,
+    }
+}
+
 /// Build the constants struct for a validated scene.
 pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     let d = scene.dim as usize;
@@ -130,11 +144,15 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     let mut ncell = [1u32; 3];
     // cells of at least support / m: the rows c - m ..= c + m of every axis cover the support
     let m = cells_per_support(scene, n);
-    let cell = support / m as f64;
-    p.inv_cell = [1.0 / cell as f32; 3];
-    p.cell_size = [cell as f32; 3];
+    let sx = x_split(scene, n);
+    let cell_t = support / m as f64;
     p.cell_div = m;
+    p.cell_div_x = m * sx;
     for k in 0..d {
+        // x cells are sx times narrower than the transverse ones
+        let (cell, mk) = if k == 0 { (cell_t / sx as f64, m * sx) } else { (cell_t, m) };
+        p.inv_cell[k] = 1.0 / cell as f32;
+        p.cell_size[k] = cell as f32;
         let side = scene.domain.size[k];
         if side < 2.0 * support {
             bail!(
@@ -146,7 +164,7 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
         if scene.is_periodic(k) {
             // cells tile the period exactly; at least 2m + 1 so the stencil never meets itself
             let n = (side / cell).floor() as u32;
-            if n < 2 * m + 1 {
+            if n < 2 * mk + 1 {
                 bail!(
                     "domain.size[{k}] = {side} spans fewer than three kernel supports (2h = {support:.4}) on a periodic axis: enlarge the box or raise the resolution"
                 );
@@ -165,6 +183,12 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     }
     p.ncell = ncell;
     p.ncell_total = total as u32;
+    for k in d..3 {
+        p.inv_cell[k] = 1.0 / cell_t as f32;
+        p.cell_size[k] = cell_t as f32;
+    }
+    // (CLIP_PAD * (cell_x * sx): for sx = 1 exactly the padding of the grid without the split)
+    p.clip_pad_x = crate::backend::cpu::CLIP_PAD * (p.cell_size[0] * sx as f32);
     for k in 0..d {
         if !scene.is_periodic(k) {
             p.walls |= wall_bit(k, false) | wall_bit(k, true);

@@ -25,7 +25,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     (
         "unknown_key_nested.toml",
         "tests/bad/unknown_key_nested.toml: line 13, column 1: unknown field `spacing`, expected one of `resolution`, \
-         `h_over_dr`, `shifting`, `cells_per_support` (remove it or fix its spelling",
+         `h_over_dr`, `shifting`, `cells_per_support`, `x_split` (remove it or fix its spelling",
     ),
     ("missing_time.toml", "tests/bad/missing_time.toml: missing field `time`: add it (docs/scenes.md lists every key)"),
     ("wrong_version.toml", "scene version 2 is not supported: this build reads version 1 (set version = 1)"),
@@ -39,6 +39,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     ("h_over_dr_small.toml", "particles.h_over_dr = 0.5: must be >= 1 (the kernel needs neighbours; the paper uses 2)"),
     ("h_over_dr_nan.toml", "particles.h_over_dr = NaN: must be >= 1"),
     ("h_over_dr_large.toml", "particles.h_over_dr = 5: above 4 the neighbour count explodes; use 1.3 to 3"),
+    ("x_split_range.toml", "particles.x_split = 9: must be 0 (automatic) or 1 to 4"),
     (
         "fill_outside.toml",
         "fill[0] (min [2.0, 2.0], max [3.0, 3.0]) lies entirely outside the box [0, 1] x [0, 1]: move it inside or remove it",

@@ -109,12 +109,13 @@ fn device_memory_is_80_bytes_a_particle_plus_8_a_cell_in_2d() {
     let scene = Scene::default_cavity().with_overrides(&["particles.resolution=2048".into()]).unwrap();
     let p = sphgpu::setup::params(&scene, 2048 * 2048).unwrap();
     let (bytes, per) = sphgpu::backend::cuda::device_bytes(&p, 2048 * 2048, 2);
-    // 4M particles: the automatic grid has cells of h (2 x 2 lattice spacings)
+    // 4M particles: the automatic grid has cells of h (2 lattice spacings) across and h/2 along x
+    // (the x split of 2 in 2D)
     let cells = p.ncell_total as u64 + 1;
-    assert_eq!(p.cell_div, 2);
-    assert_eq!(cells, 1024 * 1024 + 1);
+    assert_eq!((p.cell_div, p.cell_div_x), (2, 4));
+    assert_eq!(cells, 2048 * 1024 + 1);
     assert_eq!(bytes, 80 * 2048 * 2048 + 8 * cells + 4 * cells.div_ceil(4096) + 1024);
-    assert_eq!(per, 83);
+    assert_eq!(per, 85);
 }
 
 #[test]
@@ -122,13 +123,13 @@ fn gpu_out_of_memory_names_the_particle_count_that_fits() {
     if common::backend(BackendChoice::Cuda).is_none() {
         return;
     }
-    // 2048^2 particles at 83 bytes (80 + the cell tables of the automatic grid, cells of h)
+    // 2048^2 particles at 85 bytes (80 + the cell tables of the automatic grid, cells of h by h/2)
     // need 0.31 GiB; pretend 100 MB are free. The figures come from device_bytes, which the
     // test above checks against the buffer list.
     let scene = sphgpu::scene::Scene::default_cavity().with_overrides(&["particles.resolution=2048".into()]).unwrap();
     let p = sphgpu::setup::params(&scene, 2048 * 2048).unwrap();
     let (bytes, per) = sphgpu::backend::cuda::device_bytes(&p, 2048 * 2048, 2);
-    assert_eq!(per, 83);
+    assert_eq!(per, 85);
     let out = Command::new(common::sphgpu_exe())
         .args(["run", "--backend", "cuda", "-q", "--set", "particles.resolution=2048", "--t-end", "0.001"])
         .args(["--out", tmp("oom").to_str().unwrap()])

@@ -1,6 +1,7 @@
-//! The neighbour grid's cells per support radius (particles.cells_per_support = m) changes the
-//! order of the sums, not the physics: after one step of the same scene, m = 1 (the paper's 2h
-//! cells), 2 and 3 see the same neighbour counts (fewest and most, with the particles that have
+//! The neighbour grid's cells per support radius (particles.cells_per_support = m) and its x
+//! split (particles.x_split = s: x cells s times narrower) change the order of the sums, not the
+//! physics: after one step of the same scene, m = 1 (the paper's 2h cells), 2 and 3, and m = 1
+//! and 2 with s = 2 and 4, see the same neighbour counts (fewest and most, with the particles that have
 //! them) and agree in velocity and density to float32 round-off. Walls with a moving lid (2D),
 //! a doubly periodic box (Taylor-Green), and the 3D cube with a periodic axis, on every backend
 //! present. Measured on the CPU (relative L2 after one step from a flowed state): velocity
@@ -20,9 +21,10 @@ fn rel_l2(a: &[f32], b: &[f32]) -> f64 {
     (num / den.max(1e-300)).sqrt()
 }
 
-/// One step with m cells per support from the state `c` (the same for every m).
-fn one_step(scene: &Scene, m: u32, c: &Checkpoint, opts: &BackendOptions) -> (Snapshot, Diagnostics) {
-    let s = scene.with_overrides(&[format!("particles.cells_per_support={m}")]).unwrap();
+/// One step with m cells per support and x split sx from the state `c` (the same for every grid).
+fn one_step(scene: &Scene, m: u32, sx: u32, c: &Checkpoint, opts: &BackendOptions) -> (Snapshot, Diagnostics) {
+    let s =
+        scene.with_overrides(&[format!("particles.cells_per_support={m}"), format!("particles.x_split={sx}")]).unwrap();
     let mut be = sphgpu::solver::build(&s, opts).unwrap();
     be.restore(c).unwrap();
     assert_eq!(be.advance(f64::INFINITY, 1).unwrap(), 1);
@@ -30,15 +32,15 @@ fn one_step(scene: &Scene, m: u32, c: &Checkpoint, opts: &BackendOptions) -> (Sn
     (be.snapshot().unwrap().by_id(), d)
 }
 
-/// Run `warm` steps with m = 1, then compare one more step for m = 1, 2, 3.
+/// Run `warm` steps with m = 1, then compare one more step for every other grid with m = 1, s = 1.
 fn same_physics_for_every_m(scene: &Scene, warm: u64, opts: &BackendOptions, what: &str) {
     let mut be = sphgpu::solver::build(scene, opts).unwrap();
     assert_eq!(be.advance(f64::INFINITY, warm).unwrap(), warm);
     let c = be.checkpoint().unwrap();
     drop(be);
-    let (a, da) = one_step(scene, 1, &c, opts);
-    for m in [2, 3] {
-        let (b, db) = one_step(scene, m, &c, opts);
+    let (a, da) = one_step(scene, 1, 1, &c, opts);
+    for (m, sx) in [(2, 1), (3, 1), (1, 4), (2, 2), (2, 4)] {
+        let (b, db) = one_step(scene, m, sx, &c, opts);
         assert_eq!(a.len(), b.len());
         let dv = rel_l2(&a.vel, &b.vel);
         let dr = rel_l2(&a.rho, &b.rho);
@@ -46,14 +48,14 @@ fn same_physics_for_every_m(scene: &Scene, warm: u64, opts: &BackendOptions, wha
         // more than 1e-5 of it
         let worst = a.rho.iter().zip(&b.rho).map(|(x, y)| ((x - y) / x).abs()).fold(0.0f32, f32::max);
         eprintln!(
-            "{what}: m = {m} against m = 1: rel L2 velocity {dv:.2e}, density {dr:.2e}, worst density {worst:.2e}"
+            "{what}: m = {m}, s = {sx} against m = 1: rel L2 velocity {dv:.2e}, density {dr:.2e}, worst density {worst:.2e}"
         );
         assert!(
             dv < 2e-5 && dr < 2e-6 && worst < 1e-5,
-            "{what}, m = {m}: velocity {dv:.3e}, density {dr:.3e}, worst {worst:.3e}"
+            "{what}, m = {m}, s = {sx}: velocity {dv:.3e}, density {dr:.3e}, worst {worst:.3e}"
         );
-        assert_eq!(da.neighbours_min.count, db.neighbours_min.count, "{what}, m = {m}: fewest neighbours");
-        assert_eq!(da.neighbours_max.count, db.neighbours_max.count, "{what}, m = {m}: most neighbours");
+        assert_eq!(da.neighbours_min.count, db.neighbours_min.count, "{what}, m = {m}, s = {sx}: fewest neighbours");
+        assert_eq!(da.neighbours_max.count, db.neighbours_max.count, "{what}, m = {m}, s = {sx}: most neighbours");
     }
 }
 

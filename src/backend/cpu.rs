@@ -139,7 +139,7 @@ impl<const D: usize> View<'_, D> {
             if !inside || gap2 >= s2 {
                 continue;
             }
-            let (xlo, xhi) = row_span(p, xi[0], s2 - gap2, c[0], m);
+            let (xlo, xhi) = row_span(p, xi[0], s2 - gap2, c[0]);
             // up to three x segments: the part inside the box, and across a periodic seam the
             // wrapped cells below 0 and above nx - 1
             let nseg = if periodic_x { 3 } else { 1 };
@@ -194,9 +194,10 @@ impl<const D: usize> View<'_, D> {
     }
 }
 
-/// Padding of the row clipping, as a fraction of the cell size: far above float32 rounding, so
-/// the clipping never drops a candidate the distance test would keep.
-const CLIP_PAD: f32 = 1e-4;
+/// Padding of the row clipping, as a fraction of the transverse cell size: far above float32
+/// rounding, so the clipping never drops a candidate the distance test would keep (the x
+/// padding, `Params::clip_pad_x`, is set from it in `setup::params`).
+pub(crate) const CLIP_PAD: f32 = 1e-4;
 
 /// Lower bound of the distance along axis k from coordinate `xk` to the particles of row `row`
 /// (an unwrapped cell index: a periodic image's row lies beyond the box). Edge rows of a walled
@@ -212,17 +213,18 @@ fn row_gap(p: &Params, k: usize, row: i32, xk: f32) -> f32 {
     (below.max(above) - CLIP_PAD * cs).max(0.0)
 }
 
-/// Cells c0 - m ..= c0 + m of a row (unwrapped x indices) that meet the support half-width
+/// Cells c0 - m s ..= c0 + m s of a row (unwrapped x indices, `Params::cell_div_x` = m s) that meet the support half-width
 /// sqrt(hw2) around x0. On a walled axis x0 is first clamped into the box: a particle past a
 /// wall sits in the edge cell (cell_coord clamps it), and its own cell and its neighbours' must
 /// stay in the span.
 #[inline(always)]
-fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32, m: i32) -> (i32, i32) {
+fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32) -> (i32, i32) {
     let x0 = if p.periodic & 1 == 0 { x0.max(p.box_lo[0]).min(p.box_hi[0]) } else { x0 };
-    let hw = hw2.sqrt() + CLIP_PAD * p.cell_size[0];
+    let hw = hw2.sqrt() + p.clip_pad_x;
     let lo = floor_i32((x0 - hw - p.box_lo[0]) * p.inv_cell[0]);
     let hi = floor_i32((x0 + hw - p.box_lo[0]) * p.inv_cell[0]);
-    (lo.max(c0 - m), hi.min(c0 + m))
+    let mx = p.cell_div_x as i32;
+    (lo.max(c0 - mx), hi.min(c0 + mx))
 }
 
 /// Harmonic mean 2 a b / (a + b) of two viscosities (Hu & Adams; physics_notes (b)).
