@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const KERNELS: [&str; 4] = ["grid", "integrate", "sph", "diag"];
+const KERNELS: [&str; 5] = ["grid", "integrate", "sph", "diag", "exchange"];
 
 fn find_nvcc() -> Option<PathBuf> {
     if std::env::var_os("SPHGPU_NO_NVCC").is_some() {

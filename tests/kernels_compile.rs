@@ -26,7 +26,17 @@ fn every_kernel_compiles_with_nvrtc_for_sm80_and_sm90() {
 #[test]
 fn every_entry_point_exists_for_both_dimensions() {
     let all: String = sphgpu::backend::cuda::MODULES.iter().map(|m| m.1).collect();
-    for stage in ["kick_drift", "cell_ranges_reorder", "cell_rank_reorder", "density", "forces", "diagnose"] {
+    for stage in [
+        "kick_drift",
+        "cell_ranges_reorder",
+        "cell_rank_reorder",
+        "density",
+        "forces",
+        "diagnose",
+        "slab_pack",
+        "slab_unpack",
+        "own_maxima",
+    ] {
         for d in ["2d", "3d"] {
             // `extern "C" __global__ void [attributes] name(`
             let name = format!(" {stage}_{d}(");
@@ -43,7 +53,9 @@ fn entry_point_names_skip_attributes() {
     assert_eq!(sphgpu::backend::cuda::entry_points(src), ["forces_2d", "density_2d"]);
     let all: Vec<String> =
         sphgpu::backend::cuda::MODULES.iter().flat_map(|m| sphgpu::backend::cuda::entry_points(m.1)).collect();
-    assert!(all.iter().all(|n| !n.starts_with("__") && !n.is_empty()), "{all:?}");
+    // names pasted by the preprocessor (##) would not be found by load_function
+    assert!(all.iter().all(|n| !n.starts_with("__") && !n.is_empty() && !n.contains('#')), "{all:?}");
+    assert!(all.contains(&"slab_count".to_string()) && all.contains(&"slab_pack_3d".to_string()), "{all:?}");
     assert!(all.contains(&"forces_2d".to_string()));
     // a macro attribute without parentheses: the name is the last word before the parameters
     let src = "extern \"C\" __global__ void PLAIN_2D_BOUNDS forces_plain_2d(FORCE_ARGS) FORCE_ENTRY(2, false, true)\n";

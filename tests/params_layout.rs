@@ -1,4 +1,4 @@
-//! The Rust and CUDA declarations of Params, StepState, StepLimits and DiagOut have the same layout:
+//! The Rust and CUDA declarations of Params, StepState, StepLimits, DiagOut and SlabCut have the same layout:
 //! NVRTC compiles static_asserts of the Rust sizes against kernels/common.cuh (NVRTC has no
 //! offsetof; all fields are 4- or 8-byte scalars in declaration order, so a size match plus the
 //! CPU/GPU parity test catch a reordering).
@@ -27,5 +27,13 @@ fn cuda_structs_match_rust() {
         options: vec!["--std=c++17".into()],
         ..Default::default()
     };
-    cudarc::nvrtc::compile_ptx_with_opts(src, opts).unwrap_or_else(|e| panic!("layout mismatch: {e}"));
+    cudarc::nvrtc::compile_ptx_with_opts(src, opts.clone()).unwrap_or_else(|e| panic!("layout mismatch: {e}"));
+    // the slab exchange's cut (kernels/exchange.cu)
+    let exchange = sphgpu::backend::cuda::MODULES.iter().find(|m| m.0 == "exchange").expect("exchange module").1;
+    let src = format!(
+        "{}\nstatic_assert(sizeof(SlabCut) == {}, \"SlabCut size\");\n",
+        sphgpu::backend::cuda::nvrtc_source(exchange),
+        size_of::<sphgpu::backend::slab::SlabCut>()
+    );
+    cudarc::nvrtc::compile_ptx_with_opts(src, opts).unwrap_or_else(|e| panic!("SlabCut layout mismatch: {e}"));
 }

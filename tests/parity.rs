@@ -177,3 +177,91 @@ fn cuda_fast_math_stays_close_to_the_cpu() {
     assert!(dv > 1e-7, "velocity {dv:.3e}: no different from IEEE, so --fast-math did nothing");
     assert!(dv <= 1e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)");
 }
+
+/// The slab exchange of `sphgpu mpi-run` (`Backend::slab_split` / `slab_append` /
+/// `slab_state` / `set_next_dt`): the CUDA backend does it on the device (kernels/exchange.cu),
+/// the CPU backend through its checkpoint (`backend::slab`'s rule). From the same state both must
+/// send the same records in the same (stable) order, keep the same particles, report the same
+/// own maxima, and step on alike (the bounds of the reload test above).
+#[test]
+fn cpu_and_cuda_agree_on_the_slab_exchange() {
+    use sphgpu::backend::slab::{SlabCut, SlabMode, HALO_BIT};
+    let Some(mut go) = common::backend(BackendChoice::Cuda) else { return };
+    go.threads_per_particle = Some(1);
+    let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
+    let mut cpu = sphgpu::solver::build(&scene, &common::backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let mut gpu = sphgpu::solver::build(&scene, &go).unwrap();
+    assert_eq!(cpu.advance(f64::INFINITY, 5).unwrap(), 5);
+    let mut c = cpu.checkpoint().unwrap();
+    // every seventh particle is a halo copy (dropped by the migrate split)
+    for id in c.id.iter_mut() {
+        if *id % 7 == 0 {
+            *id |= HALO_BIT;
+        }
+    }
+    cpu.restore(&c).unwrap();
+    gpu.restore(&c).unwrap();
+    // rank 1 of three slabs along x, [0.3, 0.6), halo 0.1 m
+    let bounds = [0.0, 0.3, 0.6, 1.0];
+    let cut = |mode: SlabMode| SlabCut {
+        b0: 0.3,
+        b1: 0.6,
+        width: 0.1,
+        axis: 0,
+        mode: mode as u32,
+        rank: 1,
+        left: 0,
+        right: 2,
+        nbounds: 4,
+    };
+    let (a, b) = (
+        cpu.slab_split(&cut(SlabMode::Migrate), &bounds).unwrap(),
+        gpu.slab_split(&cut(SlabMode::Migrate), &bounds).unwrap(),
+    );
+    assert!(a.kept > 0 && !a.left.is_empty() && !a.right.is_empty(), "the cut moves particles both ways");
+    assert_eq!(a, b, "migrate split: kept count and records");
+    let (ha, hb) = (
+        cpu.slab_split(&cut(SlabMode::Halo), &bounds).unwrap(),
+        gpu.slab_split(&cut(SlabMode::Halo), &bounds).unwrap(),
+    );
+    assert!(!ha.left.is_empty() && !ha.right.is_empty() && ha.kept == a.kept);
+    assert_eq!(ha, hb, "halo split: records");
+    // the migrants come back, the left ones as halo copies
+    for be in [&mut cpu, &mut gpu] {
+        be.slab_append(&a.right, false).unwrap();
+        be.slab_append(&a.left, true).unwrap();
+    }
+    let (sa, sb) = (cpu.snapshot().unwrap(), gpu.snapshot().unwrap());
+    assert_eq!(sa.id, sb.id, "ids after the appends");
+    assert_eq!(sa.pos, sb.pos, "positions after the appends");
+    assert_eq!(sa.len(), a.kept + (a.left.len() + a.right.len()) / sphgpu::backend::slab::record_len(2, false));
+    let (ma, mb) = (cpu.slab_state().unwrap(), gpu.slab_state().unwrap());
+    let close = |x: f32, y: f32| (x - y).abs() <= 1e-6 * x.abs().max(y.abs());
+    assert!(close(ma.u2max, mb.u2max) && close(ma.a2max, mb.a2max), "own maxima: {ma:?} against {mb:?}");
+    assert_eq!((ma.t, ma.step), (mb.t, mb.step));
+    for be in [&mut cpu, &mut gpu] {
+        be.set_next_dt(2.5e-4).unwrap();
+        assert_eq!(be.advance(f64::INFINITY, 2).unwrap(), 2);
+    }
+    let (ta, tb) = (cpu.time(), gpu.time());
+    // the set step (2.5e-4), then the scene's fixed one (5e-4)
+    assert!((ta - tb).abs() < 1e-12 && (ta - ma.t - 7.5e-4).abs() < 1e-9, "time {ta} / {tb}: the set step was taken");
+    let sorted = |s: Snapshot| {
+        let mut k: Vec<usize> = (0..s.len()).collect();
+        k.sort_by_key(|&i| s.id[i]);
+        (
+            k.iter().map(|&i| s.id[i]).collect::<Vec<_>>(),
+            k.iter().flat_map(|&i| s.vel[2 * i..2 * i + 2].to_vec()).collect::<Vec<_>>(),
+        )
+    };
+    let (va, vb) = (sorted(cpu.snapshot().unwrap()), sorted(gpu.snapshot().unwrap()));
+    assert_eq!(va.0, vb.0);
+    let dv = rel_l2(&va.1, &vb.1);
+    eprintln!(
+        "slab exchange parity: {} kept, {} + {} words out; 2 steps after: velocity {dv:.3e}",
+        a.kept,
+        a.left.len(),
+        a.right.len()
+    );
+    assert!(dv <= 1e-5, "velocity {dv:.3e} after the exchange (bound 1e-5)");
+}

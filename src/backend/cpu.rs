@@ -869,6 +869,21 @@ impl<const D: usize> Backend for Cpu<D> {
         self.grid_valid = false;
         Ok(())
     }
+    fn slab_state(&mut self) -> Result<super::slab::SlabState> {
+        let (u2max, a2max) = super::slab::own_maxima(&self.id, &self.v, &self.a);
+        Ok(super::slab::SlabState {
+            u2max,
+            a2max,
+            t: self.t,
+            step: self.step,
+            dt_last: self.dt_last,
+            crossings: self.crossings,
+        })
+    }
+    fn set_next_dt(&mut self, dt: f64) -> Result<()> {
+        self.dt_next = dt;
+        Ok(())
+    }
     fn reload(&mut self, c: &super::Checkpoint) -> Result<()> {
         let n = c.id.len();
         c.check(n, D, self.p.nphase > 1, self.p.shift_a > 0.0)?;

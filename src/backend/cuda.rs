@@ -11,6 +11,7 @@
 //! number density, pressure, pressure terms, ids (two buffers), sort keys, slots, buckets and the
 //! permutation: 80 bytes, + 8 per grid cell ([`device_bytes`] counts every buffer).
 
+use super::slab::{self, SlabCut, SlabMode, SlabOut, SlabState};
 use super::{Backend, BackendInfo, Counters, Diagnostics, NeighbourExtreme, Snapshot, Stepping};
 use crate::params::Params;
 use crate::setup::ParticleSet;
@@ -32,11 +33,12 @@ mod ptx {
 pub const COMMON_CUH: &str = include_str!("../../kernels/common.cuh");
 
 /// (module name, CUDA source, nvcc PTX if the build had nvcc).
-pub const MODULES: [(&str, &str, Option<&str>); 4] = [
+pub const MODULES: [(&str, &str, Option<&str>); 5] = [
     ("grid", include_str!("../../kernels/grid.cu"), ptx::GRID_PTX),
     ("integrate", include_str!("../../kernels/integrate.cu"), ptx::INTEGRATE_PTX),
     ("sph", include_str!("../../kernels/sph.cu"), ptx::SPH_PTX),
     ("diag", include_str!("../../kernels/diag.cu"), ptx::DIAG_PTX),
+    ("exchange", include_str!("../../kernels/exchange.cu"), ptx::EXCHANGE_PTX),
 ];
 
 /// The architecture build.rs gave nvcc.
@@ -289,7 +291,10 @@ pub fn check_block_size(ctx: &Arc<CudaContext>, k: &Kernels, block: u32) -> Resu
     let mut names: Vec<&String> = k.funcs.keys().collect();
     names.sort();
     for n in names {
-        if matches!(n.as_str(), "cell_tile_sums" | "cell_scan_apply" | "set_target" | "diagnose_finish") {
+        if matches!(n.as_str(), "cell_tile_sums" | "cell_scan_apply" | "set_target" | "diagnose_finish")
+            || n.starts_with("slab_")
+            || n.starts_with("own_maxima")
+        {
             continue; // fixed launch shapes
         }
         let f = &k.funcs[n];
@@ -404,6 +409,8 @@ pub struct Cuda {
     host: StepState,
     /// The cell table matches the positions (false after a restore until the next step).
     grid_valid: bool,
+    /// Buffers of the slab exchange (mpi-run only; allocated on first use).
+    slab: Option<SlabBufs>,
 }
 
 /// Threads per particle for density and forces: enough groups to give every SM ~1024 threads,
@@ -640,6 +647,7 @@ impl Cuda {
             memory: free_dev.saturating_sub(free1) as u64, // the driver's figure, not the override
             host: StepState::default(),
             grid_valid: true,
+            slab: None,
         };
         me.upload(set)?;
         me.prime()?;
@@ -949,6 +957,92 @@ impl Cuda {
     }
 }
 
+/// Device buffers of the slab exchange (`sphgpu mpi-run`), allocated on first use and grown on
+/// demand: bounds, block counts and offsets, the records of the kept, sent and received
+/// particles, and a pinned host buffer that stages the sent and received records.
+struct SlabBufs {
+    bounds: CudaSlice<f64>,
+    counts: CudaSlice<u32>,
+    offsets: CudaSlice<u32>,
+    /// kept, left, right totals; then the two maxima of `own_maxima`
+    small: CudaSlice<u32>,
+    keep: CudaSlice<u32>,
+    send: CudaSlice<u32>,
+    recv: CudaSlice<u32>,
+    pinned: cudarc::driver::PinnedHostSlice<u32>,
+}
+
+/// Threads per block of the slab kernels (fixed launch shape).
+const SLAB_BLOCK: u32 = 256;
+
+// SAFETY: #[repr(C)] of 8- and 4-byte scalars mirrored by `struct SlabCut` in kernels/exchange.cu
+// (tests/params_layout.rs checks the size).
+unsafe impl DeviceRepr for SlabCut {}
+
+/// `buf` holding at least `len` elements (reallocated, contents lost, when it does not).
+fn ensure_len<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
+    stream: &Arc<CudaStream>,
+    buf: &mut CudaSlice<T>,
+    len: usize,
+    what: &str,
+) -> Result<()> {
+    if buf.len() < len {
+        *buf = stream.alloc_zeros::<T>(len + len / 4).map_err(|e| drv(e, &format!("allocating {what}")))?;
+    }
+    Ok(())
+}
+
+impl Cuda {
+    /// The pointer arguments of the slab kernels: positions, velocities, accelerations, ids,
+    /// phases and shifts of the current order (null where the scene has none).
+    fn slab_fields(&self) -> [u64; 14] {
+        let (pr, par) = (&self.ptrs, self.parity);
+        let mut f = [0u64; 14];
+        f[0..3].copy_from_slice(&pr.pos[par]);
+        f[3..6].copy_from_slice(&pr.vel[0]);
+        f[6..9].copy_from_slice(&pr.acc);
+        f[11..14].copy_from_slice(&pr.shift);
+        f[9] = pr.id[par];
+        f[10] = pr.phase[par];
+        f
+    }
+
+    fn slab_bufs(&mut self, nbounds: usize, nblocks: usize) -> Result<&mut SlabBufs> {
+        if self.slab.is_none() {
+            let au = |len: usize, what: &str| self.stream.alloc_zeros::<u32>(len).map_err(|e| drv(e, what));
+            // SAFETY: the pinned buffer is written before it is read.
+            let pinned = unsafe { self.ctx.alloc_pinned_with_flags::<u32>(1 << 16, 0) }
+                .map_err(|e| drv(e, "allocating pinned host memory"))?;
+            self.slab = Some(SlabBufs {
+                bounds: self.stream.alloc_zeros::<f64>(nbounds).map_err(|e| drv(e, "allocating slab bounds"))?,
+                counts: au(3 * nblocks, "allocating slab counts")?,
+                offsets: au(3 * nblocks, "allocating slab offsets")?,
+                small: au(5, "allocating slab totals")?,
+                keep: au(1, "allocating slab records")?,
+                send: au(1, "allocating slab records")?,
+                recv: au(1, "allocating slab records")?,
+                pinned,
+            });
+        }
+        let s = self.stream.clone();
+        let b = self.slab.as_mut().expect("allocated above");
+        ensure_len(&s, &mut b.bounds, nbounds, "slab bounds")?;
+        ensure_len(&s, &mut b.counts, 3 * nblocks, "slab counts")?;
+        ensure_len(&s, &mut b.offsets, 3 * nblocks, "slab offsets")?;
+        Ok(b)
+    }
+}
+
+/// A pinned host buffer of at least `len` words (reallocated when it is smaller).
+fn ensure_pinned(ctx: &Arc<CudaContext>, p: &mut cudarc::driver::PinnedHostSlice<u32>, len: usize) -> Result<()> {
+    if p.len() < len {
+        // SAFETY: the pinned buffer is written before it is read.
+        *p = unsafe { ctx.alloc_pinned_with_flags::<u32>(len + len / 4, 0) }
+            .map_err(|e| drv(e, "allocating pinned host memory"))?;
+    }
+    Ok(())
+}
+
 impl Backend for Cuda {
     fn info(&self) -> BackendInfo {
         BackendInfo {
@@ -1139,6 +1233,178 @@ impl Backend for Cuda {
     /// A new particle set in place (MPI ranks: own + halo particles each step): the buffers
     /// are reused while the set fits and grown by a quarter beyond it; the step graphs, which
     /// bake in the count and the buffers, are dropped.
+    /// On the device: classify, count, scan and pack (kernels/exchange.cu); only the records of
+    /// the particles that go cross the bus, staged through pinned host memory.
+    fn slab_split(&mut self, cut: &SlabCut, bounds: &[f64]) -> Result<SlabOut> {
+        let (n, d) = (self.n, self.dim);
+        let rl = slab::record_len(d, self.bufs.shift.is_some());
+        let nb = n.div_ceil(SLAB_BLOCK).max(1);
+        let fields = self.slab_fields();
+        let (xa, id) = (fields[cut.axis as usize], fields[9]);
+        let fc = self.f("slab_count").clone();
+        let fs = self.f("slab_scan").clone();
+        let fp = self.f(&fname("slab_pack", d)).clone();
+        let fu = self.f(&fname("slab_unpack", d)).clone();
+        let (s, ctx) = (self.stream.clone(), self.ctx.clone());
+        let cfg = |grid: u32, block: u32| LaunchConfig {
+            grid_dim: (grid.max(1), 1, 1),
+            block_dim: (block, 1, 1),
+            shared_mem_bytes: 0,
+        };
+        let b = self.slab_bufs(bounds.len(), nb as usize)?;
+        s.memcpy_htod(bounds, &mut b.bounds.slice_mut(0..bounds.len())).map_err(|e| drv(e, "uploading slab bounds"))?;
+        let (pb, pc, po, ps) = (ptr(&b.bounds, &s), ptr(&b.counts, &s), ptr(&b.offsets, &s), ptr(&b.small, &s));
+        let mut l = s.launch_builder(&fc);
+        l.arg(cut).arg(&pb).arg(&xa).arg(&id).arg(&n).arg(&pc);
+        // SAFETY: n particles of the current order; counts hold 3 * nb words.
+        unsafe { l.launch(cfg(nb, SLAB_BLOCK)) }.map_err(|e| drv(e, "slab_count"))?;
+        let mut l = s.launch_builder(&fs);
+        l.arg(&pc).arg(&nb).arg(&po).arg(&ps);
+        // SAFETY: one block scans the 3 * nb counts.
+        unsafe { l.launch(cfg(1, SCAN_THREADS)) }.map_err(|e| drv(e, "slab_scan"))?;
+        let mut tot = [0u32; 3];
+        s.memcpy_dtoh(&b.small.slice(0..3), &mut tot).map_err(|e| drv(e, "reading slab totals"))?;
+        s.synchronize().map_err(|e| drv(e, "reading slab totals"))?;
+        let (kept, nl, nr) = (tot[0] as usize, tot[1] as usize, tot[2] as usize);
+        let migrate = cut.mode == SlabMode::Migrate as u32;
+        let rewrite = migrate && kept != n as usize;
+        if rewrite {
+            ensure_len(&s, &mut b.keep, kept * rl, "slab records")?;
+        }
+        let words = (nl + nr) * rl;
+        ensure_len(&s, &mut b.send, words.max(1), "slab records")?;
+        ensure_pinned(&ctx, &mut b.pinned, words)?;
+        let keep = if rewrite { ptr(&b.keep, &s) } else { 0u64 };
+        let left = ptr(&b.send, &s);
+        let right = left + (4 * nl * rl) as u64;
+        let rl32 = rl as u32;
+        let mut l = s.launch_builder(&fp);
+        l.arg(cut).arg(&pb).arg(&n).arg(&po);
+        for f in &fields {
+            l.arg(f);
+        }
+        l.arg(&keep).arg(&left).arg(&right).arg(&rl32);
+        // SAFETY: the record buffers hold the scanned totals; fields of n particles.
+        unsafe { l.launch(cfg(nb, SLAB_BLOCK)) }.map_err(|e| drv(e, "slab_pack"))?;
+        if rewrite && kept > 0 {
+            let (count, offset, halo) = (kept as u32, 0u32, 0u32);
+            let mut l = s.launch_builder(&fu);
+            l.arg(&keep).arg(&count).arg(&offset).arg(&halo).arg(&rl32);
+            for f in &fields {
+                l.arg(f);
+            }
+            // SAFETY: kept <= n records into the first kept slots of the particle arrays.
+            unsafe { l.launch(cfg(count.div_ceil(SLAB_BLOCK), SLAB_BLOCK)) }.map_err(|e| drv(e, "slab_unpack"))?;
+        }
+        let mut out = SlabOut { kept: if migrate { kept } else { n as usize }, ..Default::default() };
+        if words > 0 {
+            let host = b.pinned.as_mut_slice().map_err(|e| drv(e, "staging slab records"))?;
+            // SAFETY: `words` words of the send buffer into the pinned buffer (at least as long).
+            unsafe { cudarc::driver::result::memcpy_dtoh_async(&mut host[..words], left, s.cu_stream()) }
+                .map_err(|e| drv(e, "downloading slab records"))?;
+            s.synchronize().map_err(|e| drv(e, "downloading slab records"))?;
+            out.left = host[..nl * rl].to_vec();
+            out.right = host[nl * rl..words].to_vec();
+        } else {
+            s.synchronize().map_err(|e| drv(e, "splitting the slab"))?;
+        }
+        if migrate && kept as u32 != self.n {
+            self.graphs.clear();
+            self.n = kept as u32;
+            self.p.n = kept as u32;
+        }
+        Ok(out)
+    }
+    fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
+        let d = self.dim;
+        let rl = slab::record_len(d, self.bufs.shift.is_some());
+        if records.len() % rl != 0 {
+            bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
+        }
+        let count = records.len() / rl;
+        if count == 0 {
+            return Ok(());
+        }
+        if self.n as usize + count > self.cap {
+            return slab::append_via_checkpoint(self, records, halo); // grows the buffers
+        }
+        let fields = self.slab_fields();
+        let fu = self.f(&fname("slab_unpack", d)).clone();
+        let (s, ctx) = (self.stream.clone(), self.ctx.clone());
+        let offset = self.n;
+        let b = self.slab_bufs(2, 1)?;
+        ensure_len(&s, &mut b.recv, records.len(), "slab records")?;
+        ensure_pinned(&ctx, &mut b.pinned, records.len())?;
+        let host = b.pinned.as_mut_slice().map_err(|e| drv(e, "staging slab records"))?;
+        host[..records.len()].copy_from_slice(records);
+        let recv = ptr(&b.recv, &s);
+        // SAFETY: the pinned buffer stays untouched until the synchronize below.
+        unsafe { cudarc::driver::result::memcpy_htod_async(recv, &host[..records.len()], s.cu_stream()) }
+            .map_err(|e| drv(e, "uploading slab records"))?;
+        let (count32, halo32, rl32) = (count as u32, halo as u32, rl as u32);
+        let mut l = s.launch_builder(&fu);
+        l.arg(&recv).arg(&count32).arg(&offset).arg(&halo32).arg(&rl32);
+        for f in &fields {
+            l.arg(f);
+        }
+        // SAFETY: n + count <= cap slots.
+        unsafe {
+            l.launch(LaunchConfig {
+                grid_dim: (count32.div_ceil(SLAB_BLOCK), 1, 1),
+                block_dim: (SLAB_BLOCK, 1, 1),
+                shared_mem_bytes: 0,
+            })
+        }
+        .map_err(|e| drv(e, "slab_unpack"))?;
+        s.synchronize().map_err(|e| drv(e, "appending slab records"))?;
+        self.graphs.clear();
+        self.n += count32;
+        self.p.n = self.n;
+        Ok(())
+    }
+    fn slab_state(&mut self) -> Result<SlabState> {
+        let (n, d) = (self.n, self.dim);
+        let fields = self.slab_fields();
+        let fm = self.f(&fname("own_maxima", d)).clone();
+        let s = self.stream.clone();
+        let b = self.slab_bufs(2, 1)?;
+        s.memcpy_htod(&[0u32; 2], &mut b.small.slice_mut(3..5)).map_err(|e| drv(e, "clearing maxima"))?;
+        let out = ptr(&b.small, &s) + 12;
+        let mut l = s.launch_builder(&fm);
+        l.arg(&n);
+        for f in &fields {
+            l.arg(f);
+        }
+        l.arg(&out);
+        // SAFETY: n particles; two words at out.
+        unsafe {
+            l.launch(LaunchConfig {
+                grid_dim: (n.div_ceil(SLAB_BLOCK).max(1), 1, 1),
+                block_dim: (SLAB_BLOCK, 1, 1),
+                shared_mem_bytes: 0,
+            })
+        }
+        .map_err(|e| drv(e, "own_maxima"))?;
+        let mut m = [0u32; 2];
+        s.memcpy_dtoh(&b.small.slice(3..5), &mut m).map_err(|e| drv(e, "reading maxima"))?;
+        let st = self.read_state()?;
+        Ok(SlabState {
+            u2max: f32::from_bits(m[0]),
+            a2max: f32::from_bits(m[1]),
+            t: st.t,
+            step: st.steps,
+            dt_last: st.dt_last,
+            crossings: st.crossings as u64,
+        })
+    }
+    fn set_next_dt(&mut self, dt: f64) -> Result<()> {
+        let mut st = self.read_state()?;
+        st.dt_raw = dt;
+        self.stream.memcpy_htod(&[st], &mut self.bufs.state).map_err(|e| drv(e, "setting the step"))?;
+        self.stream.synchronize().map_err(|e| drv(e, "setting the step"))?;
+        self.host = st;
+        Ok(())
+    }
     fn reload(&mut self, c: &super::Checkpoint) -> Result<()> {
         let n = c.id.len();
         if n == 0 {

@@ -2,21 +2,27 @@
 //! along the longest axis, each rank running either backend on its own particles plus a halo
 //! copied from its neighbours. Design and limits: `docs/mpi.md`.
 //!
-//! One step on every rank:
-//! 1. migrate: own particles that left the slab go to the neighbour that owns them now;
-//! 2. halo: own particles within the halo width `W` of a slab face go (full integrator state:
-//!    x, v, a, shift, id, phase) to the neighbour across that face;
+//! One step on every rank (the particles stay in the backend; `backend::slab`):
+//! 1. migrate: own particles that left the slab are split off the backend and go to the
+//!    neighbour that owns them now (full integrator state: x, v, a, shift, id, phase); the last
+//!    step's halo is dropped;
+//! 2. halo: copies of the own particles within the halo width `W` of a slab face go to the
+//!    neighbour across that face, which appends them marked as halo (`slab::HALO_BIT` in the id);
 //! 3. one backend step over own + halo (the backend sees the halo as ordinary particles; walls
-//!    exist only at the box walls, where the backends mirror ghosts as always);
-//! 4. keep the own particles (their state is exact: `W` covers the neighbours of the neighbours,
-//!    plus a skin for the step's motion); the halo is thrown away;
-//! 5. the next step: max |v|, max |a| of the own particles reduced over ranks, so every rank takes
+//!    exist only at the box walls, where the backends mirror ghosts as always); the own
+//!    particles' state is exact: `W` covers the neighbours of the neighbours, plus a skin for the
+//!    step's motion;
+//! 4. the next step: max |v|, max |a| of the own particles reduced over ranks, so every rank takes
 //!    the step a single process would.
+//!
+//! The CUDA backend does 1 and 2 on the device and moves only the records of the travelling
+//! particles, staged through pinned host memory; the CPU backend through its arrays.
 
 pub mod comm;
 pub mod decomp;
 
-use crate::backend::{self, Backend, BackendChoice, BackendOptions, Checkpoint, Diagnostics, Snapshot};
+use crate::backend::slab::{self, SlabCut, SlabMode, HALO_BIT};
+use crate::backend::{self, Backend, BackendChoice, BackendOptions, Diagnostics, Snapshot};
 use crate::output::{self, csv, vtk};
 use crate::params::Params;
 use crate::scene::Scene;
@@ -56,101 +62,6 @@ pub const SKIN_H: f64 = 0.5;
 
 /// Slabs are rebalanced only above this imbalance (slowest / mean compute time).
 pub const BALANCE_TOLERANCE: f64 = 1.05;
-
-/// Particles of one rank, the integrator state per particle (`phase` always filled; `shift`
-/// only with particle shifting).
-#[derive(Clone, Debug, Default)]
-struct Parts {
-    dim: usize,
-    shifting: bool,
-    id: Vec<u32>,
-    phase: Vec<u32>,
-    pos: Vec<f32>,
-    vel: Vec<f32>,
-    acc: Vec<f32>,
-    shift: Vec<f32>,
-}
-
-impl Parts {
-    fn new(dim: usize, shifting: bool) -> Self {
-        Parts { dim, shifting, ..Default::default() }
-    }
-    fn len(&self) -> usize {
-        self.id.len()
-    }
-    fn coord(&self, i: usize, axis: usize) -> f64 {
-        self.pos[i * self.dim + axis] as f64
-    }
-    /// Words per particle in a message.
-    fn record_len(&self) -> usize {
-        2 + self.dim * if self.shifting { 4 } else { 3 }
-    }
-    fn push_from(&mut self, o: &Parts, i: usize) {
-        let d = self.dim;
-        self.id.push(o.id[i]);
-        self.phase.push(o.phase[i]);
-        self.pos.extend_from_slice(&o.pos[i * d..(i + 1) * d]);
-        self.vel.extend_from_slice(&o.vel[i * d..(i + 1) * d]);
-        self.acc.extend_from_slice(&o.acc[i * d..(i + 1) * d]);
-        if self.shifting {
-            self.shift.extend_from_slice(&o.shift[i * d..(i + 1) * d]);
-        }
-    }
-    /// The particles `idx` as one message of u32 words (floats by their bits).
-    fn pack(&self, idx: &[usize]) -> Vec<u32> {
-        let d = self.dim;
-        let mut out = Vec::with_capacity(idx.len() * self.record_len());
-        for &i in idx {
-            out.push(self.id[i]);
-            out.push(self.phase[i]);
-            let mut put = |v: &[f32]| out.extend(v[i * d..(i + 1) * d].iter().map(|f| f.to_bits()));
-            put(&self.pos);
-            put(&self.vel);
-            put(&self.acc);
-            if self.shifting {
-                put(&self.shift);
-            }
-        }
-        out
-    }
-    /// Append the particles of a message made by [`Parts::pack`].
-    fn unpack(&mut self, buf: &[u32]) -> Result<()> {
-        let (d, rl) = (self.dim, self.record_len());
-        if buf.len() % rl != 0 {
-            bail!("a particle message of {} words is not a whole number of {rl}-word records", buf.len());
-        }
-        for r in buf.chunks(rl) {
-            self.id.push(r[0]);
-            self.phase.push(r[1]);
-            let f = |k: usize| r[2 + k * d..2 + (k + 1) * d].iter().map(|w| f32::from_bits(*w));
-            self.pos.extend(f(0));
-            self.vel.extend(f(1));
-            self.acc.extend(f(2));
-            if self.shifting {
-                self.shift.extend(f(3));
-            }
-        }
-        Ok(())
-    }
-    /// The particles of a checkpoint whose id satisfies `keep`.
-    fn from_checkpoint(c: &Checkpoint, shifting: bool, keep: impl Fn(u32) -> bool) -> Parts {
-        let d = c.dim;
-        let mut p = Parts::new(d, shifting);
-        for (k, &id) in c.id.iter().enumerate() {
-            if keep(id) {
-                p.id.push(id);
-                p.phase.push(c.phase.get(k).copied().unwrap_or(0));
-                p.pos.extend_from_slice(&c.pos[k * d..(k + 1) * d]);
-                p.vel.extend_from_slice(&c.vel[k * d..(k + 1) * d]);
-                p.acc.extend_from_slice(&c.acc[k * d..(k + 1) * d]);
-                if shifting {
-                    p.shift.extend_from_slice(&c.shift[k * d..(k + 1) * d]);
-                }
-            }
-        }
-        p
-    }
-}
 
 /// The fault-injection hooks of the tests: rank `rank` exits (`die`) or stops answering (`hang`)
 /// at step `step` (SPHGPU_MPI_DIE_AT_STEP / SPHGPU_MPI_HANG_AT_STEP, SPHGPU_MPI_DIE_RANK).
@@ -244,21 +155,17 @@ struct Rank<'a> {
     comm: &'a mut Comm,
     scene: Scene,
     params: Params,
-    opts: BackendOptions,
     stepping: backend::Stepping,
     slabs: Slabs,
     halo_width: f64,
     skin: f64,
     shifting: bool,
+    /// The rank's own particles and, during a step, the halo copies (ids with `HALO_BIT`).
     be: Box<dyn Backend>,
-    /// Particle count the backend was built for (CUDA: rebuilt when it changes).
-    be_n: usize,
-    can_reload: bool,
-    /// Local index -> global id, until the first reload gives the backend the global ids.
-    id_map: Option<Vec<u32>>,
-    own: Parts,
-    /// `owned[id]`: this rank owns particle `id`.
-    owned: Vec<bool>,
+    /// Words of a particle record (`slab::record_len`).
+    record_len: usize,
+    /// Own particles held by the backend.
+    n_own: usize,
     /// Stamps for removing duplicate halo particles (two ranks on a periodic axis).
     seen: Vec<u64>,
     t: f64,
@@ -373,24 +280,29 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
     }
     let mut sub_params = params;
     sub_params.n = sub.len() as u32;
-    let be = backend::create(&opts, &sub_params, &sub, stepping).or_fail(comm);
+    let mut be = backend::create(&opts, &sub_params, &sub, stepping).or_fail(comm);
     let info = be.info();
+    // global ids, halo copies marked: from here on the particles stay in the backend and only
+    // the ones that cross a face or lie in a halo travel (`Backend::slab_split`)
+    let mut c0 = be.checkpoint().or_fail(comm);
+    for id in c0.id.iter_mut() {
+        let g = local[*id as usize];
+        *id = if owned[g as usize] { g } else { g | HALO_BIT };
+    }
+    let n_own = c0.id.iter().filter(|id| **id & HALO_BIT == 0).count();
+    be.restore(&c0).or_fail(comm);
     let mut rk = Rank {
         comm,
         scene,
         params,
-        opts,
         stepping,
         slabs,
         halo_width,
         skin,
         shifting,
-        be_n: sub.len(),
         be,
-        can_reload: true,
-        id_map: Some(local),
-        own: Parts::new(d, shifting),
-        owned,
+        record_len: slab::record_len(d, shifting),
+        n_own,
         seen: vec![0; n_total],
         t: 0.0,
         step: 0,
@@ -406,8 +318,6 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
         balances: 0,
         total_mass: 0.0,
     };
-    let c0 = rk.checkpoint();
-    rk.own = Parts::from_checkpoint(&c0, shifting, |id| rk.owned[id as usize]);
     rk.dt_next = rk.global_dt();
     // output folder: rank 0 prepares it; the first reduction below orders it before any write
     let out_dir = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(format!("{}_mpi", rk.scene.name)));
@@ -426,7 +336,7 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
         };
         eprintln!(
             "sphgpu: {} ({}D, {} particles, h = {:.5} m) on {size} MPI ranks, slabs along {}{}, halo {:.4} m ({:.1} h), \
-             {} [{}]{device_note}; halos staged through host memory ({cuda_aware})",
+             {} [{}]{device_note}; {} ({cuda_aware})",
             rk.scene.name,
             d,
             n_total,
@@ -436,7 +346,12 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
             halo_width,
             halo_width / h,
             info.kind,
-            info.device
+            info.device,
+            if info.kind == "cuda" {
+                "particles kept on the device, halos and migrants staged through pinned host memory"
+            } else {
+                "halos and migrants copied through host memory"
+            }
         );
     }
     rk.run(a, &out_dir, n_total)
@@ -544,7 +459,7 @@ impl Rank<'_> {
         let steps = self.steps_run.max(1) as f64;
         let r = rank as usize;
         let mut v = vec![0.0; 4 * size];
-        v[4 * r] = self.own.len() as f64;
+        v[4 * r] = self.n_own as f64;
         v[4 * r + 1] = self.halo_sum as f64 / steps;
         v[4 * r + 2] = self.compute.as_secs_f64();
         v[4 * r + 3] = (self.comm.comm_time - comm0).as_secs_f64();
@@ -621,46 +536,30 @@ impl Rank<'_> {
         Ok(())
     }
 
-    fn dim(&self) -> usize {
-        self.scene.dim as usize
-    }
-
-    /// The backend's checkpoint with global ids.
-    fn checkpoint(&mut self) -> Checkpoint {
-        let mut c = self.be.checkpoint().or_fail(self.comm);
-        if let Some(map) = &self.id_map {
-            for id in c.id.iter_mut() {
-                *id = map[*id as usize];
-            }
+    /// This rank's cut of the slabs for `mode`.
+    fn cut(&self, mode: SlabMode) -> SlabCut {
+        let r = self.comm.rank as usize;
+        let (nl, nr) = self.slabs.neighbours(r);
+        SlabCut {
+            b0: self.slabs.bounds[r],
+            b1: self.slabs.bounds[r + 1],
+            width: self.halo_width,
+            axis: self.slabs.axis as u32,
+            mode: mode as u32,
+            rank: r as i32,
+            left: nl.map_or(-1, |v| v as i32),
+            right: nr.map_or(-1, |v| v as i32),
+            nbounds: self.slabs.bounds.len() as u32,
         }
-        c
     }
 
-    fn snapshot(&mut self) -> Snapshot {
-        let mut s = self.be.snapshot().or_fail(self.comm);
-        if let Some(map) = &self.id_map {
-            for id in s.id.iter_mut() {
-                *id = map[*id as usize];
-            }
-        }
-        s
-    }
-
-    /// The next step from the own particles' max |v| and |a|, reduced over ranks: the formula of
-    /// the backends (`next_dt`), so every rank takes the step a single process would.
+    /// The next step from the own particles' max |v| and |a| (the backend's `slab_state`),
+    /// reduced over ranks: the formula of the backends (`next_dt`), so every rank takes the step
+    /// a single process would; handed to the backend.
     fn global_dt(&mut self) -> f64 {
-        let d = self.dim();
-        let (mut u2, mut a2) = (0.0f32, 0.0f32);
-        for i in 0..self.own.len() {
-            let (mut su, mut sa) = (0.0f32, 0.0f32);
-            for k in 0..d {
-                su += self.own.vel[i * d + k] * self.own.vel[i * d + k];
-                sa += self.own.acc[i * d + k] * self.own.acc[i * d + k];
-            }
-            u2 = u2.max(su);
-            a2 = a2.max(sa);
-        }
-        let g = self.comm.all_reduce("time-step reduction", &[u2 as f64, a2 as f64], &[Op::Max, Op::Max]);
+        let st = self.be.slab_state().or_fail(self.comm);
+        (self.t, self.step, self.dt_last, self.crossings) = (st.t, st.step, st.dt_last, st.crossings);
+        let g = self.comm.all_reduce("time-step reduction", &[st.u2max as f64, st.a2max as f64], &[Op::Max, Op::Max]);
         let (u2, a2) = (g[0] as f32, g[1] as f32);
         let dt = self.stepping.dt_from(&self.params, u2, a2);
         // the halo holds every particle that can interact within one step only if none moves
@@ -675,43 +574,30 @@ impl Rank<'_> {
                 self.skin
             ));
         }
+        self.be.set_next_dt(dt).or_fail(self.comm);
         dt
     }
 
-    /// Own particles that left the slab go to the neighbour towards their new owner
-    /// (`migrate_rounds` hops after a rebalance, one otherwise).
+    /// Own particles that left the slab go to the neighbour towards their new owner, and the
+    /// last step's halo is dropped (`migrate_rounds` hops after a rebalance, one otherwise).
     fn migrate(&mut self) {
-        let size = self.comm.size as usize;
-        if size == 1 {
+        if self.comm.size == 1 {
             return;
         }
-        let r = self.comm.rank as usize;
-        let (nl, nr) = self.slabs.neighbours(r);
+        let cut = self.cut(SlabMode::Migrate);
         for _ in 0..self.migrate_rounds {
-            let (mut left, mut right, mut keep) = (Vec::new(), Vec::new(), Parts::new(self.dim(), self.shifting));
-            for i in 0..self.own.len() {
-                let o = self.slabs.owner(self.own.coord(i, self.slabs.axis));
-                if o == r {
-                    keep.push_from(&self.own, i);
-                } else if Some(o) == nl || (o < r && nl.is_some() && Some(o) != nr) {
-                    left.push(i);
-                } else {
-                    right.push(i);
-                }
-            }
-            for &i in left.iter().chain(&right) {
-                self.owned[self.own.id[i] as usize] = false;
-            }
-            let (bl, br) = (self.own.pack(&left), self.own.pack(&right));
-            let got =
-                self.swap_with_neighbours("particle migration", (tag::MIGRATE_LEFT, tag::MIGRATE_RIGHT), &bl, &br);
+            let out = self.be.slab_split(&cut, &self.slabs.bounds).or_fail(self.comm);
+            self.n_own = out.kept;
+            let got = self.swap_with_neighbours(
+                "particle migration",
+                (tag::MIGRATE_LEFT, tag::MIGRATE_RIGHT),
+                &out.left,
+                &out.right,
+            );
             for buf in &got {
-                keep.unpack(buf).or_fail(self.comm);
+                self.n_own += buf.len() / self.record_len;
+                self.be.slab_append(buf, false).or_fail(self.comm);
             }
-            for &id in &keep.id {
-                self.owned[id as usize] = true;
-            }
-            self.own = keep;
         }
         self.migrate_rounds = 1;
     }
@@ -734,71 +620,41 @@ impl Rank<'_> {
         self.comm.exchange::<u32>(what, &sends, &recvs)
     }
 
-    /// Copies of the own particles within the halo width of each slab face, to the neighbour
-    /// across it; returns the neighbours' copies (duplicates removed).
-    fn exchange_halo(&mut self) -> Parts {
-        let d = self.dim();
-        let mut halo = Parts::new(d, self.shifting);
+    /// Copies of the own particles within the halo width of each slab face go to the neighbour
+    /// across it; the neighbours' copies are appended to the backend as halo particles (two
+    /// ranks on a periodic axis send each other two halos: de-duplicated by id). Returns the
+    /// number of halo particles.
+    fn exchange_halo(&mut self) -> usize {
         if self.comm.size == 1 {
-            return halo;
+            return 0;
         }
-        let r = self.comm.rank as usize;
-        let (nl, nr) = self.slabs.neighbours(r);
-        let (b0, b1) = (self.slabs.bounds[r], self.slabs.bounds[r + 1]);
-        let (mut left, mut right) = (Vec::new(), Vec::new());
-        for i in 0..self.own.len() {
-            let c = self.own.coord(i, self.slabs.axis);
-            if nl.is_some() && c - b0 < self.halo_width {
-                left.push(i);
+        let cut = self.cut(SlabMode::Halo);
+        let out = self.be.slab_split(&cut, &self.slabs.bounds).or_fail(self.comm);
+        let got = self.swap_with_neighbours("halo exchange", (tag::HALO_LEFT, tag::HALO_RIGHT), &out.left, &out.right);
+        let rl = self.record_len;
+        if cut.left != cut.right || got.len() < 2 {
+            let mut nh = 0;
+            for buf in &got {
+                nh += buf.len() / rl;
+                self.be.slab_append(buf, true).or_fail(self.comm);
             }
-            if nr.is_some() && b1 - c <= self.halo_width {
-                right.push(i);
-            }
+            return nh;
         }
-        let (bl, br) = (self.own.pack(&left), self.own.pack(&right));
-        let got = self.swap_with_neighbours("halo exchange", (tag::HALO_LEFT, tag::HALO_RIGHT), &bl, &br);
         let stamp = self.step + 1;
-        let mut all = Parts::new(d, self.shifting);
+        let mut halo = Vec::with_capacity(got.iter().map(Vec::len).sum());
         for buf in &got {
-            all.unpack(buf).or_fail(self.comm);
-        }
-        for i in 0..all.len() {
-            let id = all.id[i] as usize;
-            if self.seen[id] != stamp && !self.owned[id] {
-                self.seen[id] = stamp;
-                halo.push_from(&all, i);
-            }
-        }
-        halo
-    }
-
-    /// Give the backend own + halo: resize in place, or rebuild (backends that cannot resize).
-    fn load(&mut self, c: &Checkpoint) {
-        let n = c.id.len();
-        if self.can_reload {
-            match self.be.reload(c) {
-                Ok(()) => {
-                    self.be_n = n;
-                    self.id_map = None;
-                    return;
+            for r in buf.chunks_exact(rl) {
+                let Some(seen) = self.seen.get_mut(r[0] as usize) else {
+                    self.comm.fail(&format!("a halo record names particle {}, beyond the scene's particles", r[0]));
+                };
+                if *seen != stamp {
+                    *seen = stamp;
+                    halo.extend_from_slice(r);
                 }
-                Err(_) => self.can_reload = false,
             }
         }
-        if n != self.be_n {
-            let set = ParticleSet {
-                dim: c.dim,
-                pos: c.pos.clone(),
-                vel: c.vel.clone(),
-                phase: if c.phase.is_empty() { vec![0; n] } else { c.phase.clone() },
-            };
-            let mut p = self.params;
-            p.n = n as u32;
-            self.be = backend::create(&self.opts, &p, &set, self.stepping).or_fail(self.comm);
-            self.be_n = n;
-        }
-        self.be.restore(c).or_fail(self.comm);
-        self.id_map = None;
+        self.be.slab_append(&halo, true).or_fail(self.comm);
+        halo.len() / rl
     }
 
     /// One global step towards `t_target`.
@@ -819,28 +675,10 @@ impl Rank<'_> {
                 }
             }
         }
+        let (t0, comm0) = (Instant::now(), self.comm.comm_time);
         self.migrate();
-        let halo = self.exchange_halo();
-        self.halo_sum += halo.len() as u64;
-        let (o, hl) = (&self.own, &halo);
-        let multi = self.params.nphase > 1;
-        let cat = |a: &Vec<f32>, b: &Vec<f32>| -> Vec<f32> { a.iter().chain(b).copied().collect() };
-        let c = Checkpoint {
-            dim: o.dim,
-            t: self.t,
-            step: self.step,
-            dt_next: self.dt_next,
-            dt_last: self.dt_last,
-            crossings: 0,
-            id: o.id.iter().chain(&hl.id).copied().collect(),
-            pos: cat(&o.pos, &hl.pos),
-            vel: cat(&o.vel, &hl.vel),
-            acc: cat(&o.acc, &hl.acc),
-            phase: if multi { o.phase.iter().chain(&hl.phase).copied().collect() } else { Vec::new() },
-            shift: if self.shifting { cat(&o.shift, &hl.shift) } else { Vec::new() },
-        };
-        let t0 = Instant::now();
-        self.load(&c);
+        let nh = self.exchange_halo();
+        self.halo_sum += nh as u64;
         let taken = self.be.advance(t_target, 1).or_fail(self.comm);
         if taken != 1 {
             self.comm.fail(&format!(
@@ -848,18 +686,12 @@ impl Rank<'_> {
                 self.t
             ));
         }
-        let c = self.checkpoint();
-        let owned = &self.owned;
-        self.own = Parts::from_checkpoint(&c, self.shifting, |id| owned[id as usize]);
-        self.t = c.t;
-        self.step = c.step;
-        self.dt_last = c.dt_last;
-        self.crossings += c.crossings;
-        let el = t0.elapsed();
-        self.compute += el;
-        self.compute_since_balance += el;
         self.steps_run += 1;
         self.dt_next = self.global_dt();
+        // the backend's work (and the packing around it), not the waiting for messages
+        let el = t0.elapsed().saturating_sub(self.comm.comm_time - comm0);
+        self.compute += el;
+        self.compute_since_balance += el;
         Ok(())
     }
 
@@ -878,13 +710,13 @@ impl Rank<'_> {
         }
     }
 
-    /// Own particles of the backend's current fields.
+    /// Own particles of the backend's current fields (the halo copies left out).
     fn own_snapshot(&mut self) -> Snapshot {
-        let s = self.snapshot();
+        let s = self.be.snapshot().or_fail(self.comm);
         let d = s.dim;
         let mut o = Snapshot { dim: d, time: s.time, step: s.step, ..Default::default() };
         for k in 0..s.len() {
-            if self.owned[s.id[k] as usize] {
+            if s.id[k] & HALO_BIT == 0 {
                 o.id.push(s.id[k]);
                 o.pos.extend_from_slice(&s.pos[k * d..(k + 1) * d]);
                 o.vel.extend_from_slice(&s.vel[k * d..(k + 1) * d]);

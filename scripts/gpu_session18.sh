@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# One device call (~5 minutes), this version's final binary: the GPU tests (the slab exchange on
+# the device against the CPU backend, CUDA MPI ranks), the paper case with the automatic x split,
+# the 2D / 3D sweeps at the defaults, and MPI on one GPU at 262,144 particles (single process
+# against 1, 2, 4 CUDA ranks, the particles now kept on the device).
+# Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
+set -u -o pipefail
+. "$(dirname "$0")/gpu_env.sh"
+nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
+$S info 2>&1 | grep -E "^kernels|slab|own_maxima|block size" | tee -a "$L"
+say "== GPU tests"
+.gpu/params_layout 2>&1 | grep "test result" | tee -a "$L"
+.gpu/parity --nocapture --test-threads 1 2>&1 | grep -E "parity|test result|panicked" | tee -a "$L"
+for t in grid checkpoint three_d cavity; do
+  timeout 90 .gpu/$t --test-threads 2 2>&1 | grep -E "test result|panicked|FAILED" | sed "s/^/$t /" | tee -a "$L"
+done
+SPHGPU_EXE=.gpu/sphgpu-mpi SPHGPU_MPI_TEST_BACKEND=cuda timeout 150 .gpu/mpi --nocapture --test-threads 1 2>&1 \
+  | grep -E "mpirun -n|test result|panicked|failed|error" | head -20 | sed "s/^/mpi-cuda /" | tee -a "$L"
+BASE="cases/cavity_re100.toml --backend cuda --set particles.resolution=512 --dt 2.5e-5 --set output.vtk=false --set time.steady_tol=0 --block-size 128"
+say "== paper case, 20000 of 400000 steps, defaults: IEEE, --fast-math"
+for f in "" "--fast-math"; do
+  $S run $BASE $f -q --t-end 0.5 --set output.interval=0.5 --out /tmp/p && summ /tmp/p "paper [$f]" | tee -a "$L"
+done
+say "== sweeps at the defaults"
+timeout 60 $S bench --backends cuda --sizes 4096,262144,4194304 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 4096 --out "$OUT/v/bench2d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
+timeout 60 $S bench --dim 3 --backends cuda --sizes 1030301,16777216 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 32768 --out "$OUT/v/bench3d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
+msumm() { python3 -c "
+import json,sys
+d=json.load(open(sys.argv[1]+'/summary.json'))
+r=d.get('per_rank',[])
+print(sys.argv[2],'ranks',d.get('ranks',1),'N',d.get('particles_final',d.get('particles')),'steps',d['steps'],'ms/step %.3f'%d['ms_per_step'],
+ 'compute',' '.join('%.3f'%x['compute_ms_per_step'] for x in r),'exch',' '.join('%.3f'%x['exchange_ms_per_step'] for x in r),
+ 'halo',' '.join('%.0f'%x['halo_particles_mean'] for x in r))" "$1" "$2"; }
+MB="cases/cavity_re100.toml --set particles.resolution=512 --dt 2.5e-5 --t-end 0.005 --set output.interval=0.005 --set output.vtk=false --set time.steady_tol=0"
+MPIRUN="mpirun --allow-run-as-root --oversubscribe --bind-to none"
+say "== MPI on one GPU: 262,144 particles, 200 steps, single process against 1, 2, 4 CUDA ranks"
+$S run $MB --backend cuda --block-size 128 -q --out /tmp/m0 && msumm /tmp/m0 gpu-single | tee -a "$L"
+for n in 1 2 4; do
+  timeout 60 $MPIRUN -n $n .gpu/sphgpu-mpi mpi-run $MB --backend cuda --block-size 128 -q --balance-every 50 --out /tmp/mg$n > /tmp/mg$n.log 2>&1 \
+    && msumm /tmp/mg$n gpu-ranks | tee -a "$L" || tail -3 /tmp/mg$n.log | tee -a "$L"
+done
+cp /tmp/mg2/summary.json "$OUT/v/mpi-gpu-2ranks-summary.json" 2>/dev/null
+tar czf "$OUT/results.tgz" -C "$OUT" v && rm -rf "$OUT/v"
+say "done"

@@ -1,0 +1,248 @@
+//! The slab exchange of a domain decomposition (`sphgpu mpi-run`, docs/mpi.md): which particles
+//! cross a slab face or lie in a halo, the record they travel as, and the host implementation of
+//! the [`Backend`] hooks that keep a rank's particles inside its backend between steps.
+//!
+//! A rank's backend holds its own particles and, during a step, the halo copies of its
+//! neighbours' particles, marked by [`HALO_BIT`] in their id. Between two steps the driver
+//! 1. splits off (removes and returns) the own particles that left the slab, and drops the halo
+//!    ([`SlabMode::Migrate`]);
+//! 2. appends the particles its neighbours sent;
+//! 3. copies out the own particles within the halo width of each face ([`SlabMode::Halo`]);
+//! 4. appends the neighbours' copies as halo particles.
+//!
+//! The CUDA backend does 1 and 3 on the device (kernels/exchange.cu) and moves only the records;
+//! the default methods below go through [`Backend::checkpoint`] and [`Backend::reload`], which
+//! for the CPU backend are host copies anyway. [`classify`] is the one rule both follow.
+
+use super::{Backend, Checkpoint};
+use anyhow::{bail, Result};
+use bytemuck::{Pod, Zeroable};
+
+/// Set in the id of a halo particle (a copy of a neighbour's particle, dropped after the step).
+pub const HALO_BIT: u32 = 1 << 31;
+
+/// What [`Backend::slab_split`] takes out of the backend.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlabMode {
+    /// Own particles whose owner is another rank leave (towards it); halo particles are dropped.
+    Migrate = 0,
+    /// Own particles within the halo width of a face with a neighbour are copied (and stay).
+    Halo = 1,
+}
+
+/// One rank's view of the slabs, as the device kernels take it (mirrors `struct SlabCut` in
+/// kernels/exchange.cu). The slab bounds themselves are passed beside it (ranks + 1 values).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct SlabCut {
+    /// This rank's slab `[b0, b1)` along `axis` (m).
+    pub b0: f64,
+    pub b1: f64,
+    /// Halo width (m).
+    pub width: f64,
+    pub axis: u32,
+    /// [`SlabMode`] as a number.
+    pub mode: u32,
+    pub rank: i32,
+    /// Neighbour ranks, -1 for none (a wall).
+    pub left: i32,
+    pub right: i32,
+    /// Number of slab bounds (ranks + 1).
+    pub nbounds: u32,
+}
+
+/// The split-off particles: records for the left and the right neighbour, and how many
+/// particles the backend keeps.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SlabOut {
+    pub left: Vec<u32>,
+    pub right: Vec<u32>,
+    pub kept: usize,
+}
+
+/// What the driver needs of a backend after a step: the own particles' largest |v|^2 and |a|^2
+/// (halo copies left out: their outer layer has incomplete supports) and the step state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlabState {
+    pub u2max: f32,
+    pub a2max: f32,
+    /// Simulated time (s) and steps taken.
+    pub t: f64,
+    pub step: u64,
+    /// The last step taken (s).
+    pub dt_last: f64,
+    /// Wall crossings so far (halo copies included).
+    pub crossings: u64,
+}
+
+/// [`classify`]: the particle stays in the backend.
+pub const KEEP: u32 = 1;
+/// [`classify`]: the particle (or its copy) goes to the left neighbour.
+pub const TO_LEFT: u32 = 2;
+/// [`classify`]: the particle (or its copy) goes to the right neighbour.
+pub const TO_RIGHT: u32 = 4;
+
+/// The rank owning coordinate `x`: as `mpi::decomp::Slabs::owner` (coordinates outside the box
+/// count to the first and last slab). Mirrored in kernels/exchange.cu.
+pub fn owner(bounds: &[f64], x: f64) -> usize {
+    let n = bounds.len() - 1;
+    bounds[1..n].partition_point(|b| *b <= x)
+}
+
+/// Where a particle with `id` at coordinate `c` (along the cut's axis) goes: a combination of
+/// [`KEEP`], [`TO_LEFT`] and [`TO_RIGHT`] (0: dropped). Mirrored in kernels/exchange.cu.
+pub fn classify(cut: &SlabCut, bounds: &[f64], id: u32, c: f32) -> u32 {
+    let halo = id & HALO_BIT != 0;
+    let c = c as f64;
+    if cut.mode == SlabMode::Migrate as u32 {
+        if halo {
+            return 0;
+        }
+        let o = owner(bounds, c) as i32;
+        if o == cut.rank {
+            KEEP
+        } else if o == cut.left || (o < cut.rank && cut.left >= 0 && o != cut.right) {
+            TO_LEFT
+        } else {
+            TO_RIGHT
+        }
+    } else {
+        if halo {
+            return KEEP;
+        }
+        let mut m = KEEP;
+        if cut.left >= 0 && c - cut.b0 < cut.width {
+            m |= TO_LEFT;
+        }
+        if cut.right >= 0 && cut.b1 - c <= cut.width {
+            m |= TO_RIGHT;
+        }
+        m
+    }
+}
+
+/// Words of one particle record: id, phase, position, velocity, acceleration and (with particle
+/// shifting) the shift, each float by its bits.
+pub fn record_len(dim: usize, shifting: bool) -> usize {
+    2 + dim * if shifting { 4 } else { 3 }
+}
+
+/// Append particle `i` of checkpoint `c` to `out` as a record.
+fn push_record(out: &mut Vec<u32>, c: &Checkpoint, i: usize, shifting: bool) {
+    let d = c.dim;
+    out.push(c.id[i]);
+    out.push(c.phase.get(i).copied().unwrap_or(0));
+    let mut put = |v: &[f32]| out.extend(v[i * d..(i + 1) * d].iter().map(|f| f.to_bits()));
+    put(&c.pos);
+    put(&c.vel);
+    put(&c.acc);
+    if shifting {
+        put(&c.shift);
+    }
+}
+
+/// Append the particles of `records` to checkpoint `c`, setting [`HALO_BIT`] in their ids when
+/// `halo`.
+fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, multiphase: bool, shifting: bool) -> Result<()> {
+    let d = c.dim;
+    let rl = record_len(d, shifting);
+    if records.len() % rl != 0 {
+        bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
+    }
+    for r in records.chunks(rl) {
+        c.id.push(if halo { r[0] | HALO_BIT } else { r[0] });
+        if multiphase {
+            c.phase.push(r[1]);
+        }
+        let f = |k: usize| r[2 + k * d..2 + (k + 1) * d].iter().map(|w| f32::from_bits(*w));
+        c.pos.extend(f(0));
+        c.vel.extend(f(1));
+        c.acc.extend(f(2));
+        if shifting {
+            c.shift.extend(f(3));
+        }
+    }
+    Ok(())
+}
+
+/// [`Backend::slab_split`] through the checkpoint: the particles the cut removes or copies, as
+/// records; the kept ones reloaded in their order.
+pub fn split_via_checkpoint<B: Backend + ?Sized>(be: &mut B, cut: &SlabCut, bounds: &[f64]) -> Result<SlabOut> {
+    let c = be.checkpoint()?;
+    let (d, shifting, multi) = (c.dim, !c.shift.is_empty(), !c.phase.is_empty());
+    let axis = cut.axis as usize;
+    let mut out = SlabOut::default();
+    let mut keep = Checkpoint {
+        dim: d,
+        t: c.t,
+        step: c.step,
+        dt_next: c.dt_next,
+        dt_last: c.dt_last,
+        crossings: c.crossings,
+        ..Default::default()
+    };
+    let mut changed = false;
+    for i in 0..c.id.len() {
+        let m = classify(cut, bounds, c.id[i], c.pos[i * d + axis]);
+        if m & TO_LEFT != 0 {
+            push_record(&mut out.left, &c, i, shifting);
+        }
+        if m & TO_RIGHT != 0 {
+            push_record(&mut out.right, &c, i, shifting);
+        }
+        if m & KEEP != 0 {
+            keep.id.push(c.id[i]);
+            keep.pos.extend_from_slice(&c.pos[i * d..(i + 1) * d]);
+            keep.vel.extend_from_slice(&c.vel[i * d..(i + 1) * d]);
+            keep.acc.extend_from_slice(&c.acc[i * d..(i + 1) * d]);
+            if multi {
+                keep.phase.push(c.phase[i]);
+            }
+            if shifting {
+                keep.shift.extend_from_slice(&c.shift[i * d..(i + 1) * d]);
+            }
+        } else {
+            changed = true;
+        }
+    }
+    out.kept = keep.id.len();
+    if changed {
+        be.reload(&keep)?;
+    }
+    Ok(out)
+}
+
+/// [`Backend::slab_append`] through the checkpoint.
+pub fn append_via_checkpoint<B: Backend + ?Sized>(be: &mut B, records: &[u32], halo: bool) -> Result<()> {
+    if records.is_empty() {
+        return Ok(());
+    }
+    let mut c = be.checkpoint()?;
+    let (multi, shifting) = (!c.phase.is_empty(), !c.shift.is_empty());
+    append_records(&mut c, records, halo, multi, shifting)?;
+    be.reload(&c)
+}
+
+/// Largest |v|^2 and |a|^2 over the particles that are not halo copies (ids, and velocities and
+/// accelerations of `d` components each).
+pub fn own_maxima<const D: usize>(id: &[u32], vel: &[[f32; D]], acc: &[[f32; D]]) -> (f32, f32) {
+    let (mut u2, mut a2) = (0.0f32, 0.0f32);
+    for i in 0..id.len() {
+        if id[i] & HALO_BIT != 0 {
+            continue;
+        }
+        let (mut su, mut sa) = (0.0f32, 0.0f32);
+        for k in 0..D {
+            su += vel[i][k] * vel[i][k];
+            sa += acc[i][k] * acc[i][k];
+        }
+        u2 = u2.max(su);
+        a2 = a2.max(sa);
+    }
+    (u2, a2)
+}
+
+/// The ids of the particles in `records`.
+pub fn record_ids(records: &[u32], dim: usize, shifting: bool) -> impl Iterator<Item = u32> + '_ {
+    records.chunks(record_len(dim, shifting)).map(|r| r[0])
+}
