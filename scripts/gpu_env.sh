@@ -11,3 +11,11 @@ T0=$(date +%s)
 say() { echo "[$(( $(date +%s) - T0 ))s] $*" | tee -a "$L"; }
 # one line per run folder: backend, particles, steps, ms/step, M particle-steps/s, GPU bytes/particle
 summ() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]+'/summary.json'));print(sys.argv[2],d['backend']['kind'],'N',d['particles'],'steps',d['steps'],'ms/step %.4f'%d['ms_per_step'],'Mps %.1f'%(d['particle_steps_per_second']/1e6),'B/p %.1f'%(d['memory_bytes']/d['particles']))" "$1" "$2"; }
+# one line per mpi-run folder: ranks, particles, steps, ms/step, and per rank compute, exchange and halo
+msumm() { python3 -c "
+import json,sys
+d=json.load(open(sys.argv[1]+'/summary.json'))
+r=d.get('per_rank',[])
+print(sys.argv[2],'ranks',d.get('ranks',1),'N',d.get('particles_final',d.get('particles')),'steps',d['steps'],'ms/step %.3f'%d['ms_per_step'],
+ 'compute',' '.join('%.3f'%x['compute_ms_per_step'] for x in r),'exch',' '.join('%.3f'%x['exchange_ms_per_step'] for x in r),
+ 'halo',' '.join('%.0f'%x['halo_particles_mean'] for x in r))" "$1" "$2"; }

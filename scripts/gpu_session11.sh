@@ -40,13 +40,6 @@ say "== MPI: versions, the MPI tests with CUDA ranks"
 (mpirun --version 2>&1 | head -1; ompi_info --parsable --all 2>/dev/null | grep -E "mpi_built_with_cuda_support:value|ompi:version:full") | tee -a "$L"
 ldd .gpu/sphgpu-mpi | grep -E "mpi|not found" | tee -a "$L"
 SPHGPU_EXE=.gpu/sphgpu-mpi SPHGPU_MPI_TEST_BACKEND=cuda timeout 150 .gpu/mpi --nocapture --test-threads 1 2>&1 | grep -E "mpirun -n|rank:|test result|panicked|failed|error" | head -20 | tee -a "$L"
-msumm() { python3 -c "
-import json,sys
-d=json.load(open(sys.argv[1]+'/summary.json'))
-r=d.get('per_rank',[])
-print(sys.argv[2],'ranks',d.get('ranks',1),'N',d.get('particles_final',d.get('particles')),'steps',d['steps'],'ms/step %.3f'%d['ms_per_step'],
- 'compute',' '.join('%.2f'%x['compute_ms_per_step'] for x in r),'exch',' '.join('%.2f'%x['exchange_ms_per_step'] for x in r),
- 'halo',' '.join('%.0f'%x['halo_particles_mean'] for x in r))" "$1" "$2"; }
 MB="cases/cavity_re100.toml --set particles.resolution=512 --dt 2.5e-5 --t-end 0.005 --set output.interval=0.005 --set output.vtk=false --set time.steady_tol=0"
 MPIRUN="mpirun --allow-run-as-root --oversubscribe --bind-to none"
 say "== MPI on one GPU: 262,144 particles, 200 steps, single process against 1, 2, 4 CUDA ranks"

@@ -24,13 +24,6 @@ done
 say "== sweeps at the defaults"
 timeout 60 $S bench --backends cuda --sizes 4096,262144,4194304 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 4096 --out "$OUT/v/bench2d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
 timeout 60 $S bench --dim 3 --backends cuda --sizes 1030301,16777216 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 32768 --out "$OUT/v/bench3d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
-msumm() { python3 -c "
-import json,sys
-d=json.load(open(sys.argv[1]+'/summary.json'))
-r=d.get('per_rank',[])
-print(sys.argv[2],'ranks',d.get('ranks',1),'N',d.get('particles_final',d.get('particles')),'steps',d['steps'],'ms/step %.3f'%d['ms_per_step'],
- 'compute',' '.join('%.3f'%x['compute_ms_per_step'] for x in r),'exch',' '.join('%.3f'%x['exchange_ms_per_step'] for x in r),
- 'halo',' '.join('%.0f'%x['halo_particles_mean'] for x in r))" "$1" "$2"; }
 MB="cases/cavity_re100.toml --set particles.resolution=512 --dt 2.5e-5 --t-end 0.005 --set output.interval=0.005 --set output.vtk=false --set time.steady_tol=0"
 MPIRUN="mpirun --allow-run-as-root --oversubscribe --bind-to none"
 say "== MPI on one GPU: 262,144 particles, 200 steps, single process against 1, 2, 4 CUDA ranks"

@@ -101,18 +101,25 @@ fn cpu_and_cuda_agree_on_the_droplet() {
     assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
 }
 
+/// The default cavity (fixed dt 5e-4) on the CPU, advanced 5 steps, and on the GPU (one thread
+/// per particle) at its start; None without a GPU.
+fn cavity_on_both_after_5_steps() -> Option<(Box<dyn sphgpu::backend::Backend>, Box<dyn sphgpu::backend::Backend>)> {
+    let mut go = common::backend(BackendChoice::Cuda)?;
+    go.threads_per_particle = Some(1);
+    let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
+    let mut cpu = sphgpu::solver::build(&scene, &common::backend(BackendChoice::Cpu).unwrap()).unwrap();
+    let gpu = sphgpu::solver::build(&scene, &go).unwrap();
+    assert_eq!(cpu.advance(f64::INFINITY, 5).unwrap(), 5);
+    Some((cpu, gpu))
+}
+
 /// `Backend::reload` (MPI ranks change their particle set every step): shrinking, growing past
 /// the buffers' capacity and shrinking again must give what the CPU backend gives from the same
 /// particle sets (bounds of the 10-step comparison above).
 #[test]
 fn cpu_and_cuda_agree_after_reloads() {
     use sphgpu::backend::Checkpoint;
-    let Some(mut go) = common::backend(BackendChoice::Cuda) else { return };
-    go.threads_per_particle = Some(1);
-    let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
-    let mut cpu = sphgpu::solver::build(&scene, &common::backend(BackendChoice::Cpu).unwrap()).unwrap();
-    let mut gpu = sphgpu::solver::build(&scene, &go).unwrap();
-    assert_eq!(cpu.advance(f64::INFINITY, 5).unwrap(), 5);
+    let Some((mut cpu, mut gpu)) = cavity_on_both_after_5_steps() else { return };
     let full = cpu.checkpoint().unwrap();
     let (n, d) = (full.id.len(), full.dim);
     let pick = |idx: &[usize], moved: &[usize]| -> Checkpoint {
@@ -186,12 +193,7 @@ fn cuda_fast_math_stays_close_to_the_cpu() {
 #[test]
 fn cpu_and_cuda_agree_on_the_slab_exchange() {
     use sphgpu::backend::slab::{SlabCut, SlabMode, HALO_BIT};
-    let Some(mut go) = common::backend(BackendChoice::Cuda) else { return };
-    go.threads_per_particle = Some(1);
-    let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
-    let mut cpu = sphgpu::solver::build(&scene, &common::backend(BackendChoice::Cpu).unwrap()).unwrap();
-    let mut gpu = sphgpu::solver::build(&scene, &go).unwrap();
-    assert_eq!(cpu.advance(f64::INFINITY, 5).unwrap(), 5);
+    let Some((mut cpu, mut gpu)) = cavity_on_both_after_5_steps() else { return };
     let mut c = cpu.checkpoint().unwrap();
     // every seventh particle is a halo copy (dropped by the migrate split)
     for id in c.id.iter_mut() {
