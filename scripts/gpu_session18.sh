@@ -24,6 +24,9 @@ done
 say "== sweeps at the defaults"
 timeout 60 $S bench --backends cuda --sizes 4096,262144,4194304 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 4096 --out "$OUT/v/bench2d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
 timeout 60 $S bench --dim 3 --backends cuda --sizes 1030301,16777216 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 32768 --out "$OUT/v/bench3d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
+say "== 3D cube at 1.03M (101^3), h/dr 1.3: stage split"
+$S run cases/cavity3d_re100.toml --backend cuda --block-size 128 -v --set particles.resolution=101 --set particles.h_over_dr=1.3 --set "domain.periodic=[]" \
+  --dt 1e-4 --t-end 0.02 --set output.interval=0.02 --set output.vtk=false --set time.steady_tol=0 --out /tmp/c3 2>&1 | tail -10 | sed "s/^/3d-1M /" | tee -a "$L"
 MB="cases/cavity_re100.toml --set particles.resolution=512 --dt 2.5e-5 --t-end 0.005 --set output.interval=0.005 --set output.vtk=false --set time.steady_tol=0"
 MPIRUN="mpirun --allow-run-as-root --oversubscribe --bind-to none"
 say "== MPI on one GPU: 262,144 particles, 200 steps, single process against 1, 2, 4 CUDA ranks"
