@@ -241,8 +241,3 @@ pub fn own_maxima<const D: usize>(id: &[u32], vel: &[[f32; D]], acc: &[[f32; D]]
     }
     (u2, a2)
 }
-
-/// The ids of the particles in `records`.
-pub fn record_ids(records: &[u32], dim: usize, shifting: bool) -> impl Iterator<Item = u32> + '_ {
-    records.chunks(record_len(dim, shifting)).map(|r| r[0])
-}
