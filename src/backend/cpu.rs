@@ -359,6 +359,36 @@ impl<const D: usize> Cpu<D> {
         Ok(me)
     }
 
+    /// Every per-particle array resized to n particles (kept ones unchanged).
+    fn resize(&mut self, n: usize) {
+        if n == self.x.len() {
+            return;
+        }
+        for v in [&mut self.x, &mut self.v, &mut self.a, &mut self.x_tmp, &mut self.v_tmp] {
+            v.resize(n, [0.0; D]);
+        }
+        for v in [&mut self.sigma, &mut self.pres] {
+            v.resize(n, 0.0);
+        }
+        self.pterm.resize(n, [0.0; 2]);
+        for v in [&mut self.id, &mut self.id_tmp, &mut self.hash] {
+            v.resize(n, 0);
+        }
+        self.keys.resize(n, 0);
+        if self.p.nphase > 1 {
+            self.phase.resize(n, 0);
+            self.phase_tmp.resize(n, 0);
+        }
+        if self.p.shift_a > 0.0 {
+            self.shift.resize(n, [0.0; D]);
+        }
+        if self.p.st_coef > 0.0 {
+            self.gradc.resize(n, [0.0; D]);
+            self.kappa.resize(n, 0.0);
+        }
+        self.p.n = n as u32;
+    }
+
     /// Sort, cell ranges, density and forces at the current positions and velocities.
     fn evaluate(&mut self) {
         self.sort();
@@ -869,6 +899,70 @@ impl<const D: usize> Backend for Cpu<D> {
         self.grid_valid = false;
         Ok(())
     }
+    /// In place: the kept particles are compacted in their order, the others written as records.
+    fn slab_split(&mut self, cut: &super::slab::SlabCut, bounds: &[f64]) -> Result<super::slab::SlabOut> {
+        use super::slab::{classify, put_record, KEEP, TO_LEFT, TO_RIGHT};
+        let (axis, n) = (cut.axis as usize, self.x.len());
+        let (multi, shifting) = (!self.phase.is_empty(), !self.shift.is_empty());
+        let mut out = super::slab::SlabOut::default();
+        let mut w = 0;
+        for i in 0..n {
+            let m = classify(cut, bounds, self.id[i], self.x[i][axis]);
+            if m & (TO_LEFT | TO_RIGHT) != 0 {
+                let ph = if multi { self.phase[i] } else { 0 };
+                let sh = shifting.then(|| &self.shift[i][..]);
+                for (bit, buf) in [(TO_LEFT, &mut out.left), (TO_RIGHT, &mut out.right)] {
+                    if m & bit != 0 {
+                        put_record(buf, self.id[i], ph, &self.x[i], &self.v[i], &self.a[i], sh);
+                    }
+                }
+            }
+            if m & KEEP != 0 {
+                if w != i {
+                    (self.x[w], self.v[w], self.a[w], self.id[w]) = (self.x[i], self.v[i], self.a[i], self.id[i]);
+                    if multi {
+                        self.phase[w] = self.phase[i];
+                    }
+                    if shifting {
+                        self.shift[w] = self.shift[i];
+                    }
+                }
+                w += 1;
+            }
+        }
+        out.kept = w;
+        if w != n {
+            self.resize(w);
+            self.grid_valid = false;
+        }
+        Ok(out)
+    }
+    fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
+        let (multi, shifting) = (!self.phase.is_empty(), !self.shift.is_empty());
+        let rl = super::slab::record_len(D, shifting);
+        if records.len() % rl != 0 {
+            bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
+        }
+        if records.is_empty() {
+            return Ok(());
+        }
+        let n = self.x.len();
+        self.resize(n + records.len() / rl);
+        for (k, r) in records.chunks_exact(rl).enumerate() {
+            let i = n + k;
+            let f = |j: usize| -> [f32; D] { std::array::from_fn(|c| f32::from_bits(r[2 + j * D + c])) };
+            self.id[i] = if halo { r[0] | super::slab::HALO_BIT } else { r[0] };
+            if multi {
+                self.phase[i] = r[1];
+            }
+            (self.x[i], self.v[i], self.a[i]) = (f(0), f(1), f(2));
+            if shifting {
+                self.shift[i] = f(3);
+            }
+        }
+        self.grid_valid = false;
+        Ok(())
+    }
     fn slab_state(&mut self) -> Result<super::slab::SlabState> {
         let (u2max, a2max) = super::slab::own_maxima(&self.id, &self.v, &self.a);
         Ok(super::slab::SlabState {
@@ -887,32 +981,7 @@ impl<const D: usize> Backend for Cpu<D> {
     fn reload(&mut self, c: &super::Checkpoint) -> Result<()> {
         let n = c.id.len();
         c.check(n, D, self.p.nphase > 1, self.p.shift_a > 0.0)?;
-        if n != self.x.len() {
-            let st_on = self.p.st_coef > 0.0;
-            for v in [&mut self.x, &mut self.v, &mut self.a, &mut self.x_tmp, &mut self.v_tmp] {
-                v.resize(n, [0.0; D]);
-            }
-            for v in [&mut self.sigma, &mut self.pres] {
-                v.resize(n, 0.0);
-            }
-            self.pterm.resize(n, [0.0; 2]);
-            for v in [&mut self.id, &mut self.id_tmp, &mut self.hash] {
-                v.resize(n, 0);
-            }
-            self.keys.resize(n, 0);
-            if self.p.nphase > 1 {
-                self.phase.resize(n, 0);
-                self.phase_tmp.resize(n, 0);
-            }
-            if self.p.shift_a > 0.0 {
-                self.shift.resize(n, [0.0; D]);
-            }
-            if st_on {
-                self.gradc.resize(n, [0.0; D]);
-                self.kappa.resize(n, 0.0);
-            }
-            self.p.n = n as u32;
-        }
+        self.resize(n);
         self.restore(c)
     }
     fn memory_bytes(&self) -> u64 {

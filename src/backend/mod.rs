@@ -266,14 +266,10 @@ pub trait Backend {
     /// Domain decomposition (`sphgpu mpi-run`, [`slab`]): take out the particles that `cut`
     /// sends to the neighbours, as records (with [`slab::SlabMode::Migrate`] they leave the
     /// backend and the halo copies are dropped; with [`slab::SlabMode::Halo`] they are copies).
-    /// `bounds`: every slab bound (ranks + 1). Through the checkpoint unless a backend does better.
-    fn slab_split(&mut self, cut: &slab::SlabCut, bounds: &[f64]) -> Result<slab::SlabOut> {
-        slab::split_via_checkpoint(self, cut, bounds)
-    }
+    /// `bounds`: every slab bound (ranks + 1).
+    fn slab_split(&mut self, cut: &slab::SlabCut, bounds: &[f64]) -> Result<slab::SlabOut>;
     /// Append the particles of `records` (halo copies when `halo`: dropped by the next migrate).
-    fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
-        slab::append_via_checkpoint(self, records, halo)
-    }
+    fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()>;
     /// Largest |v|^2 and |a|^2 over the particles that are not halo copies, and the step state.
     fn slab_state(&mut self) -> Result<slab::SlabState>;
     /// Set the (unclipped) next step, in place of the backend's own choice (s).

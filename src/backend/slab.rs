@@ -11,8 +11,8 @@
 //! 4. appends the neighbours' copies as halo particles.
 //!
 //! The CUDA backend does 1 and 3 on the device (kernels/exchange.cu) and moves only the records;
-//! the default methods below go through [`Backend::checkpoint`] and [`Backend::reload`], which
-//! for the CPU backend are host copies anyway. [`classify`] is the one rule both follow.
+//! the CPU backend on its arrays. [`classify`] is the one rule both follow, [`put_record`] the
+//! one record layout.
 
 use super::{Backend, Checkpoint};
 use anyhow::{bail, Result};
@@ -127,17 +127,12 @@ pub fn record_len(dim: usize, shifting: bool) -> usize {
     2 + dim * if shifting { 4 } else { 3 }
 }
 
-/// Append particle `i` of checkpoint `c` to `out` as a record.
-fn push_record(out: &mut Vec<u32>, c: &Checkpoint, i: usize, shifting: bool) {
-    let d = c.dim;
-    out.push(c.id[i]);
-    out.push(c.phase.get(i).copied().unwrap_or(0));
-    let mut put = |v: &[f32]| out.extend(v[i * d..(i + 1) * d].iter().map(|f| f.to_bits()));
-    put(&c.pos);
-    put(&c.vel);
-    put(&c.acc);
-    if shifting {
-        put(&c.shift);
+/// Append one particle's record to `out` (the layout of [`record_len`]).
+pub fn put_record(out: &mut Vec<u32>, id: u32, phase: u32, x: &[f32], v: &[f32], a: &[f32], shift: Option<&[f32]>) {
+    out.push(id);
+    out.push(phase);
+    for f in [x, v, a].into_iter().chain(shift) {
+        out.extend(f.iter().map(|w| w.to_bits()));
     }
 }
 
@@ -165,54 +160,8 @@ fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, multiphase: b
     Ok(())
 }
 
-/// [`Backend::slab_split`] through the checkpoint: the particles the cut removes or copies, as
-/// records; the kept ones reloaded in their order.
-pub fn split_via_checkpoint<B: Backend + ?Sized>(be: &mut B, cut: &SlabCut, bounds: &[f64]) -> Result<SlabOut> {
-    let c = be.checkpoint()?;
-    let (d, shifting, multi) = (c.dim, !c.shift.is_empty(), !c.phase.is_empty());
-    let axis = cut.axis as usize;
-    let mut out = SlabOut::default();
-    let mut keep = Checkpoint {
-        dim: d,
-        t: c.t,
-        step: c.step,
-        dt_next: c.dt_next,
-        dt_last: c.dt_last,
-        crossings: c.crossings,
-        ..Default::default()
-    };
-    let mut changed = false;
-    for i in 0..c.id.len() {
-        let m = classify(cut, bounds, c.id[i], c.pos[i * d + axis]);
-        if m & TO_LEFT != 0 {
-            push_record(&mut out.left, &c, i, shifting);
-        }
-        if m & TO_RIGHT != 0 {
-            push_record(&mut out.right, &c, i, shifting);
-        }
-        if m & KEEP != 0 {
-            keep.id.push(c.id[i]);
-            keep.pos.extend_from_slice(&c.pos[i * d..(i + 1) * d]);
-            keep.vel.extend_from_slice(&c.vel[i * d..(i + 1) * d]);
-            keep.acc.extend_from_slice(&c.acc[i * d..(i + 1) * d]);
-            if multi {
-                keep.phase.push(c.phase[i]);
-            }
-            if shifting {
-                keep.shift.extend_from_slice(&c.shift[i * d..(i + 1) * d]);
-            }
-        } else {
-            changed = true;
-        }
-    }
-    out.kept = keep.id.len();
-    if changed {
-        be.reload(&keep)?;
-    }
-    Ok(out)
-}
-
-/// [`Backend::slab_append`] through the checkpoint.
+/// [`Backend::slab_append`] through the checkpoint and [`Backend::reload`] (the CUDA backend,
+/// when the records do not fit its buffers: reload grows them).
 pub fn append_via_checkpoint<B: Backend + ?Sized>(be: &mut B, records: &[u32], halo: bool) -> Result<()> {
     if records.is_empty() {
         return Ok(());
@@ -240,4 +189,99 @@ pub fn own_maxima<const D: usize>(id: &[u32], vel: &[[f32; D]], acc: &[[f32; D]]
         a2 = a2.max(sa);
     }
     (u2, a2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::{BackendChoice, BackendOptions};
+
+    fn cut(mode: SlabMode) -> SlabCut {
+        SlabCut { b0: 0.3, b1: 0.6, width: 0.1, axis: 0, mode: mode as u32, rank: 1, left: 0, right: 2, nbounds: 4 }
+    }
+    const BOUNDS: [f64; 4] = [0.0, 0.3, 0.6, 1.0];
+
+    #[test]
+    fn owner_and_classes() {
+        assert_eq!(
+            [owner(&BOUNDS, -1.0), owner(&BOUNDS, 0.3), owner(&BOUNDS, 0.59), owner(&BOUNDS, 2.0)],
+            [0, 1, 1, 2]
+        );
+        let (m, h) = (cut(SlabMode::Migrate), cut(SlabMode::Halo));
+        assert_eq!(classify(&m, &BOUNDS, 5, 0.45), KEEP);
+        assert_eq!(classify(&m, &BOUNDS, 5, 0.29), TO_LEFT);
+        assert_eq!(classify(&m, &BOUNDS, 5, 0.6), TO_RIGHT);
+        assert_eq!(classify(&m, &BOUNDS, 5 | HALO_BIT, 0.45), 0, "the halo is dropped");
+        assert_eq!(classify(&h, &BOUNDS, 5, 0.35), KEEP | TO_LEFT);
+        assert_eq!(classify(&h, &BOUNDS, 5, 0.5), KEEP | TO_RIGHT);
+        assert_eq!(classify(&h, &BOUNDS, 5, 0.45), KEEP);
+        // a slab narrower than two halo widths copies a particle both ways
+        let narrow = SlabCut { width: 0.2, ..h };
+        assert_eq!(classify(&narrow, &BOUNDS, 5, 0.45), KEEP | TO_LEFT | TO_RIGHT);
+    }
+
+    /// The CPU backend's in-place split and append give what the rule gives on its checkpoint.
+    #[test]
+    fn cpu_split_and_append_follow_the_rule() {
+        let scene = crate::scene::Scene::default_cavity();
+        let opts = BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
+        let mut be = crate::solver::build(&scene, &opts).unwrap();
+        assert_eq!(be.advance(f64::INFINITY, 3).unwrap(), 3);
+        let mut c = be.checkpoint().unwrap();
+        for id in c.id.iter_mut().filter(|id| **id % 7 == 0) {
+            *id |= HALO_BIT;
+        }
+        be.restore(&c).unwrap();
+        let d = c.dim;
+        let expect = |c: &Checkpoint, k: &SlabCut| {
+            let (mut l, mut r, mut kept) = (Vec::new(), Vec::new(), Vec::new());
+            for i in 0..c.id.len() {
+                let m = classify(k, &BOUNDS, c.id[i], c.pos[i * d]);
+                let s = i * d..(i + 1) * d;
+                for (bit, out) in [(TO_LEFT, &mut l), (TO_RIGHT, &mut r)] {
+                    if m & bit != 0 {
+                        put_record(out, c.id[i], 0, &c.pos[s.clone()], &c.vel[s.clone()], &c.acc[s.clone()], None);
+                    }
+                }
+                if m & KEEP != 0 {
+                    kept.push(c.id[i]);
+                }
+            }
+            (l, r, kept)
+        };
+        let (l, r, _) = expect(&c, &cut(SlabMode::Halo));
+        let out = be.slab_split(&cut(SlabMode::Halo), &BOUNDS).unwrap();
+        assert!(!l.is_empty() && !r.is_empty());
+        assert_eq!((out.left, out.right, out.kept), (l, r, c.id.len()));
+        let (l, r, kept_ids) = expect(&c, &cut(SlabMode::Migrate));
+        let out = be.slab_split(&cut(SlabMode::Migrate), &BOUNDS).unwrap();
+        assert_eq!((&out.left, &out.right, out.kept), (&l, &r, kept_ids.len()));
+        assert_eq!(be.checkpoint().unwrap().id, kept_ids, "the kept particles, in their order");
+        // back in: the left ones as halo copies
+        be.slab_append(&r, false).unwrap();
+        be.slab_append(&l, true).unwrap();
+        let after = be.checkpoint().unwrap();
+        let rl = record_len(d, false);
+        let mut ids = kept_ids.clone();
+        ids.extend(r.chunks(rl).map(|w| w[0]));
+        ids.extend(l.chunks(rl).map(|w| w[0] | HALO_BIT));
+        assert_eq!(after.id, ids);
+        let k = kept_ids.len();
+        assert_eq!(
+            &after.pos[k * d..(k + 1) * d],
+            &r[2..2 + d].iter().map(|w| f32::from_bits(*w)).collect::<Vec<_>>()[..]
+        );
+        assert!(be.slab_append(&r[..rl - 1], false).is_err(), "a torn record is an error");
+        // own maxima leave the halo out
+        let st = be.slab_state().unwrap();
+        let (mut u2, mut a2) = (0.0f32, 0.0f32);
+        for i in 0..after.id.len() {
+            if after.id[i] & HALO_BIT == 0 {
+                let s = i * d..(i + 1) * d;
+                u2 = u2.max(after.vel[s.clone()].iter().map(|x| x * x).sum());
+                a2 = a2.max(after.acc[s].iter().map(|x| x * x).sum());
+            }
+        }
+        assert_eq!((st.u2max, st.a2max), (u2, a2));
+    }
 }
