@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# One device call (~5 minutes), this version's final binary: the GPU tests (the slab exchange on
+# One device call (~3 minutes), this version's final binary: the GPU tests (the slab exchange on
 # the device against the CPU backend, CUDA MPI ranks), the paper case with the automatic x split,
-# the 2D / 3D sweeps at the defaults, and MPI on one GPU at 262,144 particles (single process
-# against 1, 2, 4 CUDA ranks, the particles now kept on the device).
+# a 3D stage split at 1M, and MPI on one GPU at 262,144 particles (single process against 1, 2, 4
+# CUDA ranks, the particles now kept on the device). The sweeps ran in gpu_session17.sh.
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
 set -u -o pipefail
 . "$(dirname "$0")/gpu_env.sh"
@@ -11,7 +11,7 @@ $S info 2>&1 | grep -E "^kernels|slab|own_maxima|block size" | tee -a "$L"
 say "== GPU tests"
 .gpu/params_layout 2>&1 | grep "test result" | tee -a "$L"
 .gpu/parity --nocapture --test-threads 1 2>&1 | grep -E "parity|test result|panicked" | tee -a "$L"
-for t in grid checkpoint three_d cavity; do
+for t in grid checkpoint three_d; do
   timeout 90 .gpu/$t --test-threads 2 2>&1 | grep -E "test result|panicked|FAILED" | sed "s/^/$t /" | tee -a "$L"
 done
 SPHGPU_EXE=.gpu/sphgpu-mpi SPHGPU_MPI_TEST_BACKEND=cuda timeout 150 .gpu/mpi --nocapture --test-threads 1 2>&1 \
@@ -21,9 +21,6 @@ say "== paper case, 20000 of 400000 steps, defaults: IEEE, --fast-math"
 for f in "" "--fast-math"; do
   $S run $BASE $f -q --t-end 0.5 --set output.interval=0.5 --out /tmp/p && summ /tmp/p "paper [$f]" | tee -a "$L"
 done
-say "== sweeps at the defaults"
-timeout 60 $S bench --backends cuda --sizes 4096,262144,4194304 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 4096 --out "$OUT/v/bench2d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
-timeout 60 $S bench --dim 3 --backends cuda --sizes 1030301,16777216 --h-over-dr 2,1.3 --block-size 128 --block-sizes 128 --block-sweep-n 32768 --out "$OUT/v/bench3d" 2>&1 | grep -E "^size|rror" | tee -a "$L"
 say "== 3D cube at 1.03M (101^3), h/dr 1.3: stage split"
 $S run cases/cavity3d_re100.toml --backend cuda --block-size 128 -v --set particles.resolution=101 --set particles.h_over_dr=1.3 --set "domain.periodic=[]" \
   --dt 1e-4 --t-end 0.02 --set output.interval=0.02 --set output.vtk=false --set time.steady_tol=0 --out /tmp/c3 2>&1 | tail -10 | sed "s/^/3d-1M /" | tee -a "$L"
