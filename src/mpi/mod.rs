@@ -383,6 +383,17 @@ impl Rank<'_> {
     ) -> Result<(Snapshot, Diagnostics)> {
         let s = self.own_snapshot();
         let d = self.diagnostics(&s);
+        // every particle is owned by exactly one rank: a count off is an exchange bug, not physics
+        let n_total = self.seen.len() as u64;
+        if d.particles != n_total {
+            bail!(
+                "the slab exchange lost or duplicated particles: the ranks own {} of the scene's {n_total} at step {} (t = {:.6} s). \
+                 This is a bug in sphgpu's mpi-run: run the scene without MPI (sphgpu run), or with --backend cpu, and report it",
+                d.particles,
+                d.step,
+                d.t
+            );
+        }
         let nb = watchdog::NeighbourLimits::default();
         if let Some((mode, what)) = watchdog::check(&d, prev, speed_scale, &nb, free_surface) {
             return Err(watchdog::RunFailure {
