@@ -237,6 +237,14 @@ fn cpu_and_cuda_agree_on_the_slab_exchange() {
     assert_eq!(sa.id, sb.id, "ids after the appends");
     assert_eq!(sa.pos, sb.pos, "positions after the appends");
     assert_eq!(sa.len(), a.kept + (a.left.len() + a.right.len()) / sphgpu::backend::slab::record_len(2, false));
+    // more than the GPU's buffers hold (4096): its append goes through checkpoint and reload
+    for be in [&mut cpu, &mut gpu] {
+        be.slab_append(&ha.left, true).unwrap();
+        be.slab_append(&ha.right, true).unwrap();
+    }
+    let (sa, sb) = (cpu.snapshot().unwrap(), gpu.snapshot().unwrap());
+    assert!(sa.len() > 4096, "{} particles: the capacity is passed", sa.len());
+    assert_eq!((&sa.id, &sa.pos, &sa.vel), (&sb.id, &sb.pos, &sb.vel), "after growing past the capacity");
     let (ma, mb) = (cpu.slab_state().unwrap(), gpu.slab_state().unwrap());
     let close = |x: f32, y: f32| (x - y).abs() <= 1e-6 * x.abs().max(y.abs());
     assert!(close(ma.u2max, mb.u2max) && close(ma.a2max, mb.a2max), "own maxima: {ma:?} against {mb:?}");

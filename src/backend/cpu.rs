@@ -902,6 +902,7 @@ impl<const D: usize> Backend for Cpu<D> {
     /// In place: the kept particles are compacted in their order, the others written as records.
     fn slab_split(&mut self, cut: &super::slab::SlabCut, bounds: &[f64]) -> Result<super::slab::SlabOut> {
         use super::slab::{classify, put_record, KEEP, TO_LEFT, TO_RIGHT};
+        super::slab::check_cut(cut, bounds, D)?;
         let (axis, n) = (cut.axis as usize, self.x.len());
         let (multi, shifting) = (!self.phase.is_empty(), !self.shift.is_empty());
         let mut out = super::slab::SlabOut::default();

@@ -1237,6 +1237,9 @@ impl Backend for Cuda {
     /// the particles that go cross the bus, staged through pinned host memory.
     fn slab_split(&mut self, cut: &SlabCut, bounds: &[f64]) -> Result<SlabOut> {
         let (n, d) = (self.n, self.dim);
+        slab::check_cut(cut, bounds, d)?;
+        // the raw copies below do not make the context current themselves
+        self.ctx.bind_to_thread().map_err(|e| drv(e, "binding the context"))?;
         let rl = slab::record_len(d, self.bufs.shift.is_some());
         let nb = n.div_ceil(SLAB_BLOCK).max(1);
         let fields = self.slab_fields();
@@ -1310,6 +1313,7 @@ impl Backend for Cuda {
         }
         if migrate && kept as u32 != self.n {
             self.graphs.clear();
+            self.grid_valid = false;
             self.n = kept as u32;
             self.p.n = kept as u32;
         }
@@ -1326,8 +1330,11 @@ impl Backend for Cuda {
             return Ok(());
         }
         if self.n as usize + count > self.cap {
-            return slab::append_via_checkpoint(self, records, halo); // grows the buffers
+            let (multi, shifting) = (self.bufs.phase.is_some(), self.bufs.shift.is_some());
+            return slab::append_via_checkpoint(self, records, halo, multi, shifting);
+            // grows the buffers
         }
+        self.ctx.bind_to_thread().map_err(|e| drv(e, "binding the context"))?;
         let fields = self.slab_fields();
         let fu = self.f(&fname("slab_unpack", d)).clone();
         let (s, ctx) = (self.stream.clone(), self.ctx.clone());
@@ -1358,6 +1365,7 @@ impl Backend for Cuda {
         .map_err(|e| drv(e, "slab_unpack"))?;
         s.synchronize().map_err(|e| drv(e, "appending slab records"))?;
         self.graphs.clear();
+        self.grid_valid = false;
         self.n += count32;
         self.p.n = self.n;
         Ok(())

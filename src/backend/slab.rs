@@ -161,15 +161,35 @@ fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, multiphase: b
 }
 
 /// [`Backend::slab_append`] through the checkpoint and [`Backend::reload`] (the CUDA backend,
-/// when the records do not fit its buffers: reload grows them).
-pub fn append_via_checkpoint<B: Backend + ?Sized>(be: &mut B, records: &[u32], halo: bool) -> Result<()> {
+/// when the records do not fit its buffers: reload grows them). `multiphase` and `shifting`
+/// are the scene's (a backend that holds no particle has empty phase and shift arrays either way).
+pub fn append_via_checkpoint<B: Backend + ?Sized>(
+    be: &mut B,
+    records: &[u32],
+    halo: bool,
+    multiphase: bool,
+    shifting: bool,
+) -> Result<()> {
     if records.is_empty() {
         return Ok(());
     }
     let mut c = be.checkpoint()?;
-    let (multi, shifting) = (!c.phase.is_empty(), !c.shift.is_empty());
-    append_records(&mut c, records, halo, multi, shifting)?;
+    append_records(&mut c, records, halo, multiphase, shifting)?;
     be.reload(&c)
+}
+
+/// Reject a cut that does not fit the scene: its axis beyond the dimension, or a bound count
+/// other than the bounds given.
+pub fn check_cut(cut: &SlabCut, bounds: &[f64], dim: usize) -> Result<()> {
+    if cut.axis as usize >= dim || cut.nbounds as usize != bounds.len() || bounds.len() < 2 {
+        bail!(
+            "slab cut along axis {} with {} bounds ({} given) does not fit a {dim}D scene",
+            cut.axis,
+            cut.nbounds,
+            bounds.len()
+        );
+    }
+    Ok(())
 }
 
 /// Largest |v|^2 and |a|^2 over the particles that are not halo copies (ids, and velocities and
@@ -218,6 +238,9 @@ mod tests {
         // a slab narrower than two halo widths copies a particle both ways
         let narrow = SlabCut { width: 0.2, ..h };
         assert_eq!(classify(&narrow, &BOUNDS, 5, 0.45), KEEP | TO_LEFT | TO_RIGHT);
+        assert!(check_cut(&m, &BOUNDS, 2).is_ok());
+        assert!(check_cut(&SlabCut { axis: 2, ..m }, &BOUNDS, 2).is_err(), "axis beyond the dimension");
+        assert!(check_cut(&m, &BOUNDS[..3], 2).is_err(), "bound count");
     }
 
     /// The CPU backend's in-place split and append give what the rule gives on its checkpoint.
