@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# One short device call (~1.5 minutes, what the session's device time still allowed), this
-# version's final binary: the GPU tests of the slab exchange (on the device against the CPU
+# One short device call (~1.5 minutes; written in session 5 and not run there: no device machine
+# came), this version's final binary: the GPU tests of the slab exchange (on the device against the CPU
 # backend; tests/mpi.rs with CUDA ranks), the paper case with the automatic x split, and MPI on
 # one GPU at 262,144 particles (single process against 1 and 2 CUDA ranks, the particles now kept
 # on the device). The sweeps ran in gpu_session17.sh.

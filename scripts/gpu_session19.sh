@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# One device call (~6.5 minutes, what this session's device time allowed): the Re = 10000 cavity
+# One device call (~6.5 minutes; written in session 5 and not run there: no device time was left):
+# the Re = 10000 cavity
 # at the paper's 512^2 run to T = 160 L/U (the last version's run stopped at 118 L/U), with this
 # version's kernels and automatic grid (x split 2). IEEE, 128 threads per block.
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
