@@ -904,7 +904,8 @@ impl<const D: usize> Backend for Cpu<D> {
         use super::slab::{classify, put_record, KEEP, TO_LEFT, TO_RIGHT};
         super::slab::check_cut(cut, bounds, D)?;
         let (axis, n) = (cut.axis as usize, self.x.len());
-        let (multi, shifting) = (!self.phase.is_empty(), !self.shift.is_empty());
+        // the scene's, not the arrays' (empty in every scene while the backend holds no particle)
+        let (multi, shifting) = (self.p.nphase > 1, self.p.shift_a > 0.0);
         let mut out = super::slab::SlabOut::default();
         let mut w = 0;
         for i in 0..n {
@@ -939,19 +940,20 @@ impl<const D: usize> Backend for Cpu<D> {
         Ok(out)
     }
     fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
-        let (multi, shifting) = (!self.phase.is_empty(), !self.shift.is_empty());
+        let (multi, shifting) = (self.p.nphase > 1, self.p.shift_a > 0.0);
         let rl = super::slab::record_len(D, shifting);
-        if records.len() % rl != 0 {
-            bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
-        }
-        if records.is_empty() {
+        let count = super::slab::record_count(records, rl)?;
+        if count == 0 {
             return Ok(());
         }
         let n = self.x.len();
-        self.resize(n + records.len() / rl);
+        self.resize(n + count);
         for (k, r) in records.chunks_exact(rl).enumerate() {
             let i = n + k;
-            let f = |j: usize| -> [f32; D] { std::array::from_fn(|c| f32::from_bits(r[2 + j * D + c])) };
+            let f = |j: usize| -> [f32; D] {
+                let mut v = super::slab::record_field(r, D, j);
+                std::array::from_fn(|_| v.next().unwrap_or(0.0))
+            };
             self.id[i] = if halo { r[0] | super::slab::HALO_BIT } else { r[0] };
             if multi {
                 self.phase[i] = r[1];

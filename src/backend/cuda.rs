@@ -678,7 +678,7 @@ impl Cuda {
     }
 
     fn cfg(&self, grid: u32, block: u32, smem: u32) -> LaunchConfig {
-        LaunchConfig { grid_dim: (grid.max(1), 1, 1), block_dim: (block, 1, 1), shared_mem_bytes: smem }
+        launch_cfg(grid, block, smem)
     }
 
     /// The initial evaluation at t = 0: sort, density and forces with dt = 0, then the first step.
@@ -972,6 +972,11 @@ struct SlabBufs {
     pinned: cudarc::driver::PinnedHostSlice<u32>,
 }
 
+/// A 1D launch of `grid` blocks (at least one) of `block` threads.
+fn launch_cfg(grid: u32, block: u32, smem: u32) -> LaunchConfig {
+    LaunchConfig { grid_dim: (grid.max(1), 1, 1), block_dim: (block, 1, 1), shared_mem_bytes: smem }
+}
+
 /// Threads per block of the slab kernels (fixed launch shape).
 const SLAB_BLOCK: u32 = 256;
 
@@ -1249,22 +1254,17 @@ impl Backend for Cuda {
         let fp = self.f(&fname("slab_pack", d)).clone();
         let fu = self.f(&fname("slab_unpack", d)).clone();
         let (s, ctx) = (self.stream.clone(), self.ctx.clone());
-        let cfg = |grid: u32, block: u32| LaunchConfig {
-            grid_dim: (grid.max(1), 1, 1),
-            block_dim: (block, 1, 1),
-            shared_mem_bytes: 0,
-        };
         let b = self.slab_bufs(bounds.len(), nb as usize)?;
         s.memcpy_htod(bounds, &mut b.bounds.slice_mut(0..bounds.len())).map_err(|e| drv(e, "uploading slab bounds"))?;
         let (pb, pc, po, ps) = (ptr(&b.bounds, &s), ptr(&b.counts, &s), ptr(&b.offsets, &s), ptr(&b.small, &s));
         let mut l = s.launch_builder(&fc);
         l.arg(cut).arg(&pb).arg(&xa).arg(&id).arg(&n).arg(&pc);
         // SAFETY: n particles of the current order; counts hold 3 * nb words.
-        unsafe { l.launch(cfg(nb, SLAB_BLOCK)) }.map_err(|e| drv(e, "slab_count"))?;
+        unsafe { l.launch(launch_cfg(nb, SLAB_BLOCK, 0)) }.map_err(|e| drv(e, "slab_count"))?;
         let mut l = s.launch_builder(&fs);
         l.arg(&pc).arg(&nb).arg(&po).arg(&ps);
         // SAFETY: one block scans the 3 * nb counts.
-        unsafe { l.launch(cfg(1, SCAN_THREADS)) }.map_err(|e| drv(e, "slab_scan"))?;
+        unsafe { l.launch(launch_cfg(1, SCAN_THREADS, 0)) }.map_err(|e| drv(e, "slab_scan"))?;
         let mut tot = [0u32; 3];
         s.memcpy_dtoh(&b.small.slice(0..3), &mut tot).map_err(|e| drv(e, "reading slab totals"))?;
         s.synchronize().map_err(|e| drv(e, "reading slab totals"))?;
@@ -1288,7 +1288,7 @@ impl Backend for Cuda {
         }
         l.arg(&keep).arg(&left).arg(&right).arg(&rl32);
         // SAFETY: the record buffers hold the scanned totals; fields of n particles.
-        unsafe { l.launch(cfg(nb, SLAB_BLOCK)) }.map_err(|e| drv(e, "slab_pack"))?;
+        unsafe { l.launch(launch_cfg(nb, SLAB_BLOCK, 0)) }.map_err(|e| drv(e, "slab_pack"))?;
         if rewrite && kept > 0 {
             let (count, offset, halo) = (kept as u32, 0u32, 0u32);
             let mut l = s.launch_builder(&fu);
@@ -1297,7 +1297,8 @@ impl Backend for Cuda {
                 l.arg(f);
             }
             // SAFETY: kept <= n records into the first kept slots of the particle arrays.
-            unsafe { l.launch(cfg(count.div_ceil(SLAB_BLOCK), SLAB_BLOCK)) }.map_err(|e| drv(e, "slab_unpack"))?;
+            unsafe { l.launch(launch_cfg(count.div_ceil(SLAB_BLOCK), SLAB_BLOCK, 0)) }
+                .map_err(|e| drv(e, "slab_unpack"))?;
         }
         let mut out = SlabOut { kept: if migrate { kept } else { n as usize }, ..Default::default() };
         if words > 0 {
@@ -1322,10 +1323,7 @@ impl Backend for Cuda {
     fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
         let d = self.dim;
         let rl = slab::record_len(d, self.bufs.shift.is_some());
-        if records.len() % rl != 0 {
-            bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
-        }
-        let count = records.len() / rl;
+        let count = slab::record_count(records, rl)?;
         if count == 0 {
             return Ok(());
         }
@@ -1355,14 +1353,8 @@ impl Backend for Cuda {
             l.arg(f);
         }
         // SAFETY: n + count <= cap slots.
-        unsafe {
-            l.launch(LaunchConfig {
-                grid_dim: (count32.div_ceil(SLAB_BLOCK), 1, 1),
-                block_dim: (SLAB_BLOCK, 1, 1),
-                shared_mem_bytes: 0,
-            })
-        }
-        .map_err(|e| drv(e, "slab_unpack"))?;
+        unsafe { l.launch(launch_cfg(count32.div_ceil(SLAB_BLOCK), SLAB_BLOCK, 0)) }
+            .map_err(|e| drv(e, "slab_unpack"))?;
         s.synchronize().map_err(|e| drv(e, "appending slab records"))?;
         self.graphs.clear();
         self.grid_valid = false;
@@ -1385,14 +1377,7 @@ impl Backend for Cuda {
         }
         l.arg(&out);
         // SAFETY: n particles; two words at out.
-        unsafe {
-            l.launch(LaunchConfig {
-                grid_dim: (n.div_ceil(SLAB_BLOCK).max(1), 1, 1),
-                block_dim: (SLAB_BLOCK, 1, 1),
-                shared_mem_bytes: 0,
-            })
-        }
-        .map_err(|e| drv(e, "own_maxima"))?;
+        unsafe { l.launch(launch_cfg(n.div_ceil(SLAB_BLOCK), SLAB_BLOCK, 0)) }.map_err(|e| drv(e, "own_maxima"))?;
         let mut m = [0u32; 2];
         s.memcpy_dtoh(&b.small.slice(3..5), &mut m).map_err(|e| drv(e, "reading maxima"))?;
         let st = self.read_state()?;

@@ -127,6 +127,19 @@ pub fn record_len(dim: usize, shifting: bool) -> usize {
     2 + dim * if shifting { 4 } else { 3 }
 }
 
+/// Records in `records` of `rl` words each, or an error for a torn message.
+pub fn record_count(records: &[u32], rl: usize) -> Result<usize> {
+    if records.len() % rl != 0 {
+        bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
+    }
+    Ok(records.len() / rl)
+}
+
+/// Field `k` of record `r` (0 position, 1 velocity, 2 acceleration, 3 shift): `dim` floats.
+pub fn record_field(r: &[u32], dim: usize, k: usize) -> impl Iterator<Item = f32> + '_ {
+    r[2 + k * dim..2 + (k + 1) * dim].iter().map(|w| f32::from_bits(*w))
+}
+
 /// Append one particle's record to `out` (the layout of [`record_len`]).
 pub fn put_record(out: &mut Vec<u32>, id: u32, phase: u32, x: &[f32], v: &[f32], a: &[f32], shift: Option<&[f32]>) {
     out.push(id);
@@ -141,20 +154,17 @@ pub fn put_record(out: &mut Vec<u32>, id: u32, phase: u32, x: &[f32], v: &[f32],
 fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, multiphase: bool, shifting: bool) -> Result<()> {
     let d = c.dim;
     let rl = record_len(d, shifting);
-    if records.len() % rl != 0 {
-        bail!("a particle message of {} words is not a whole number of {rl}-word records", records.len());
-    }
-    for r in records.chunks(rl) {
+    record_count(records, rl)?;
+    for r in records.chunks_exact(rl) {
         c.id.push(if halo { r[0] | HALO_BIT } else { r[0] });
         if multiphase {
             c.phase.push(r[1]);
         }
-        let f = |k: usize| r[2 + k * d..2 + (k + 1) * d].iter().map(|w| f32::from_bits(*w));
-        c.pos.extend(f(0));
-        c.vel.extend(f(1));
-        c.acc.extend(f(2));
+        c.pos.extend(record_field(r, d, 0));
+        c.vel.extend(record_field(r, d, 1));
+        c.acc.extend(record_field(r, d, 2));
         if shifting {
-            c.shift.extend(f(3));
+            c.shift.extend(record_field(r, d, 3));
         }
     }
     Ok(())
@@ -306,5 +316,33 @@ mod tests {
             }
         }
         assert_eq!((st.u2max, st.a2max), (u2, a2));
+    }
+
+    /// A rank that keeps none of its particles and then receives some keeps their phases (the
+    /// flags come from the scene, not from the then empty arrays).
+    #[test]
+    fn cpu_round_trip_through_zero_particles_keeps_phases() {
+        let scene = crate::scene::Scene::load(std::path::Path::new("cases/droplet.toml"))
+            .unwrap()
+            .with_overrides(&["particles.resolution=24".into()])
+            .unwrap();
+        let opts = BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
+        let mut be = crate::solver::build(&scene, &opts).unwrap();
+        let before = be.checkpoint().unwrap();
+        // rank 1 owns nothing: every particle leaves, to the left below 0.5, to the right above
+        let bounds = [0.0, 0.5, 0.5, 1.0];
+        let c = SlabCut { b0: 0.5, b1: 0.5, ..cut(SlabMode::Migrate) };
+        let out = be.slab_split(&c, &bounds).unwrap();
+        assert_eq!(out.kept, 0);
+        be.slab_append(&out.left, false).unwrap();
+        be.slab_append(&out.right, false).unwrap();
+        let after = be.checkpoint().unwrap();
+        let by_id = |c: &Checkpoint| {
+            let mut v: Vec<(u32, u32)> = c.id.iter().copied().zip(c.phase.iter().copied()).collect();
+            v.sort_unstable();
+            v
+        };
+        assert!(before.phase.iter().any(|&p| p == 1), "a two-phase scene");
+        assert_eq!(by_id(&after), by_id(&before));
     }
 }
