@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
-# One device call (~6.5 minutes; written in session 5 and not run there: no device time was left):
+# One device call (~8 minutes; written in session 5 and not run there: no device time was left):
 # the Re = 10000 cavity
-# at the paper's 512^2 run to T = 160 L/U (the last version's run stopped at 118 L/U), with this
+# at the paper's 512^2 run to T = 170 L/U (the last version's run stopped at 118 L/U), with this
 # version's kernels and automatic grid (x split 2). IEEE, 128 threads per block.
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
 set -u -o pipefail
 . "$(dirname "$0")/gpu_env.sh"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
-say "== cavity Re 10000, 512^2, T = 160 L/U"
-timeout 400 $S validate cavity-re10000 --backend cuda --block-size 128 -q --set time.t_end=160 \
-  --out "$OUT/v/re10000-t160" 2>&1 | tail -8 | tee -a "$L"
+say "== cavity Re 10000, 512^2, T = 170 L/U"
+timeout 570 $S validate cavity-re10000 --backend cuda --block-size 128 -q --set time.t_end=170 \
+  --out "$OUT/v/re10000-t170" 2>&1 | tail -8 | tee -a "$L"
 find "$OUT/v" \( -name '*.vtu' -o -name checkpoint.bin \) -delete
 tar czf "$OUT/results.tgz" -C "$OUT" v && rm -rf "$OUT/v"
 say "done"

@@ -394,6 +394,9 @@ pub struct Cuda {
     parity: usize,
     /// Threads per particle in density and forces.
     tpp: u32,
+    /// Threads per particle in the density pass: `tpp` unless the experiment switch
+    /// SPHGPU_TPP_DENSITY (a power of two up to 32) sets it (docs/performance.md).
+    tpp_density: u32,
     /// The last block of kick_drift scans the cell counts (small grids) instead of two launches.
     fuse_scan: bool,
     /// Cell table by the paper's shared-memory kernel (default) or straight from the sort's scan.
@@ -616,6 +619,11 @@ impl Cuda {
             _ => threads_per_particle(n, sms),
         }
         .min(block);
+        let tpp_density = std::env::var("SPHGPU_TPP_DENSITY")
+            .ok()
+            .and_then(|s| s.parse::<u32>().ok())
+            .filter(|t| t.is_power_of_two() && *t <= 32)
+            .map_or(tpp, |t| t.min(block));
         let fuse_scan = ncells <= FUSED_SCAN_CELLS;
         // experiment switch (docs/performance.md): SPHGPU_CELL_RANGES=scan skips the paper's
         // cell-range kernel
@@ -637,6 +645,7 @@ impl Cuda {
             ptrs,
             parity: 0,
             tpp,
+            tpp_density,
             fuse_scan,
             paper_cell_ranges,
             density_kernel,
@@ -811,18 +820,20 @@ impl Cuda {
         let smem = if self.paper_cell_ranges { 4 * (b + 1) } else { 0 };
         unsafe { l.launch(self.cfg(grid, b, smem)) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
         mark(&mut events)?;
-        // 4. density + EOS (tpp threads per particle)
+        // 4. density + EOS (tpp_density threads per particle)
         let tpp = self.tpp;
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
+        let tpp_d = self.tpp_density;
+        let dgrid = (n as u64 * tpp_d as u64).div_ceil(b as u64) as u32;
         let f = self.f(&self.density_kernel);
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
         for k in 0..3 {
             l.arg(&pr.pos[q][k]);
         }
-        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp);
+        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp_d);
         // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
-        unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
+        unsafe { l.launch(self.cfg(dgrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
         mark(&mut events)?;
         // 4b. surface tension: colour gradient, then curvature (only when the scene has it)
         if self.bufs.kappa.is_some() {
