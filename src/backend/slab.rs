@@ -342,7 +342,7 @@ mod tests {
             v.sort_unstable();
             v
         };
-        assert!(before.phase.iter().any(|&p| p == 1), "a two-phase scene");
+        assert!(before.phase.contains(&1), "a two-phase scene");
         assert_eq!(by_id(&after), by_id(&before));
     }
 }
