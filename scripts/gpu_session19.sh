@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One device call (~8 minutes; written in session 5 and not run there: no device time was left):
+# One device call (~7.5 minutes; written in session 5, run in session 6):
 # the Re = 10000 cavity
 # at the paper's 512^2 run to T = 170 L/U (the last version's run stopped at 118 L/U), with this
 # version's kernels and automatic grid (x split 2). IEEE, 128 threads per block.
