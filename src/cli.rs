@@ -191,6 +191,15 @@ pub struct ValidateArgs {
     pub sets: Vec<String>,
     #[arg(short, long)]
     pub quiet: bool,
+    /// A single cavity case: write OUT/checkpoint.bin every SECONDS of simulated time (at output
+    /// times); Ctrl-C (SIGINT) always writes one.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    pub checkpoint_every: f64,
+    /// A single cavity case: continue the validation whose checkpoint is in the output folder
+    /// (--out), with --set applied on top of its scene (e.g. a later time.t_end), and compare at
+    /// its end.
+    #[arg(long)]
+    pub resume: bool,
     /// With `all`: copy every case's result files into DIR/results (as <case>-<backend>.json,
     /// <case>-ladder-<backend>.csv, ...) and its charts into DIR/img/<case>-<backend>/, then
     /// regenerate the tables of the docs (`sphgpu docs`), e.g. --docs docs.
@@ -453,6 +462,15 @@ fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
     })
 }
 
+/// Ctrl-C (SIGINT): the run loop writes a checkpoint and stops; a second Ctrl-C is the default kill.
+fn on_interrupt_checkpoint() {
+    let _ = ctrlc::set_handler(|| {
+        if solver::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    });
+}
+
 fn run_cmd(a: RunArgs) -> Result<()> {
     let mut resume = None;
     let base = match (&a.input.scene, &a.resume) {
@@ -475,12 +493,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         (_, Some(o)) => o.clone(),
         (None, None) => PathBuf::from("out").join(&scene.name),
     };
-    // Ctrl-C: the run loop writes a checkpoint and stops (a second Ctrl-C is the default kill)
-    let _ = ctrlc::set_handler(|| {
-        if solver::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
-            std::process::exit(130);
-        }
-    });
+    on_interrupt_checkpoint();
     let opts = RunOptions {
         out_dir: Some(out),
         backend: backend_options(&a.common, a.verbose)?,
@@ -488,6 +501,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         verbose: a.verbose,
         checkpoint_every: a.checkpoint_every,
         resume,
+        continue_with: None,
     };
     solver::run(&scene, &opts)?;
     Ok(())
@@ -1045,6 +1059,18 @@ fn write_record(
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
+    if !(a.checkpoint_every >= 0.0 && a.checkpoint_every.is_finite()) {
+        bail!("--checkpoint-every {}: give a simulated time >= 0 (s)", a.checkpoint_every);
+    }
+    let one_cavity = a.ladder.is_empty() && CASES.iter().any(|c| c.name == a.case);
+    if (a.resume || a.checkpoint_every > 0.0) && !one_cavity {
+        let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
+        bail!(
+            "--resume and --checkpoint-every apply to one cavity case without --ladder ({}), not to `{}`",
+            names.join(", "),
+            a.case
+        );
+    }
     if a.case == "all" {
         return validate_all(&a);
     }
@@ -1072,7 +1098,45 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if scene.name.is_empty() {
         scene.name = case.name.into();
     }
-    let (out, opts) = validation_run(&a, case.name)?;
+    let (out, mut opts) = validation_run(&a, case.name)?;
+    opts.checkpoint_every = a.checkpoint_every;
+    let mut resumed_at = None;
+    if a.resume {
+        let path = out.join("checkpoint.bin");
+        if !path.exists() {
+            bail!(
+                "--resume: no checkpoint in {} (write one with --checkpoint-every, or stop a run with Ctrl-C; give the folder with --out)",
+                out.display()
+            );
+        }
+        let (c, meta) = crate::output::checkpoint::read(&path)?;
+        let s = Scene::from_toml(&meta.scene_toml, &format!("scene in {}", path.display()))?.with_overrides(&a.sets)?;
+        if s.name != scene.name {
+            bail!(
+                "--resume: the checkpoint in {} is of scene `{}`, not of case {} (scene `{}`): give the case it was written by",
+                out.display(),
+                s.name,
+                case.name,
+                scene.name
+            );
+        }
+        // the restored state itself is not sampled (its densities are refreshed by the next
+        // step), so the averaging window must lie wholly after it
+        if !(c.t < s.time.t_end - cavity::AVERAGE_WINDOW - 1e-9) {
+            bail!(
+                "--resume: the checkpoint is at t = {:.6} s, not before the averaging window of the last {} s before the end time {} s: raise the end time with --set time.t_end=T (T > {:.6})",
+                c.t,
+                cavity::AVERAGE_WINDOW,
+                s.time.t_end,
+                c.t + cavity::AVERAGE_WINDOW
+            );
+        }
+        resumed_at = Some(c.t);
+        scene = s;
+        opts.resume = Some((c, meta));
+    }
+    opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));
+    on_interrupt_checkpoint();
     let run = cavity::run_case_against(&scene, &opts, case.re, case.reference)?;
     let (err, res) = (&run.errors, &run.result);
     let label = format!("{} particles, mean of {} samples", res.summary.particles, run.average.samples);
@@ -1100,6 +1164,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         "averaged_samples": run.average.samples,
         "average_window": cavity::AVERAGE_WINDOW,
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
+        "resumed_at": resumed_at,
     });
     write_record(&out, record, &res.summary)?;
     println!("case            Re     N        RMS u    max u    RMS {w}    max {w}    bound   result");

@@ -196,6 +196,18 @@ const CLI_CASES: &[CliCase] = &[
         &["--periods 0: must be positive (Lamb periods)"],
     ),
     cli(
+        &["validate", "cavity-re100", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--resume: no checkpoint in ", " (write one with --checkpoint-every, or stop a run with Ctrl-C; give the folder with --out)"],
+    ),
+    cli(
+        &["validate", "droplet", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--resume and --checkpoint-every apply to one cavity case without --ladder (cavity-re100, "],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--checkpoint-every=-1", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--checkpoint-every -1: give a simulated time >= 0 (s)"],
+    ),
+    cli(
         &["validate", "nosuchcase", "--backend", "cpu", "-q", "--out", "{out}"],
         &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000, cavity3d-re100, cavity3d-re1000, dambreak3d, droplet, taylor-green, poiseuille, hydrostatic, all"],
     ),

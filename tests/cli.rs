@@ -204,3 +204,38 @@ fn fast_math_on_the_cpu_backend_is_a_note_and_changes_nothing() {
     assert!(err.contains("note: --fast-math changes the CUDA kernels only"), "{err}");
     assert_eq!(diagnostics(&a), diagnostics(&b), "the CPU backend must not change with --fast-math");
 }
+
+/// `validate cavity-* --checkpoint-every` then `--resume` with a later end time gives the
+/// uninterrupted validation's errors and diagnostics bit for bit (CPU backend, 16 x 16 Re 100
+/// cavity: both fail the 64^2 bound, so only the files are compared), and the averaging window
+/// must lie after the checkpoint.
+#[test]
+fn validate_resume_repeats_the_uninterrupted_run() {
+    let tmp = TempDir::new("validate-resume");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let base = ["validate", "cavity-re100", "--backend", "cpu", "-q", "--set", "particles.resolution=16"];
+    let with = |extra: &[&str], out: &Path| -> Output {
+        let mut args: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+        args.extend(["--set".into(), "time.steady_tol=0".into(), "--out".into(), out.display().to_string()]);
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        sphgpu(&refs)
+    };
+    with(&["--set", "time.t_end=3"], &a);
+    with(&["--set", "time.t_end=1", "--checkpoint-every", "1"], &b);
+    assert!(b.join("checkpoint.bin").exists(), "the first part leaves a checkpoint");
+    let early = with(&["--resume", "--set", "time.t_end=2"], &b);
+    let err = String::from_utf8_lossy(&early.stderr);
+    assert!(
+        err.contains("not before the averaging window of the last 1 s before the end time 2 s"),
+        "a resume inside the averaging window is refused: {err}"
+    );
+    with(&["--resume", "--set", "time.t_end=3"], &b);
+    let rec = |d: &Path| -> serde_json::Value { serde_json::from_str(&read(&d.join("validation.json"))).unwrap() };
+    let (ra, rb) = (rec(&a), rec(&b));
+    assert_eq!(ra["errors"], rb["errors"], "the resumed validation's errors are the uninterrupted one's");
+    assert_eq!(ra["averaged_samples"], rb["averaged_samples"]);
+    assert_eq!(rb["resumed_at"], serde_json::json!(1.0));
+    assert!(ra["errors"]["rms_u"].as_f64().unwrap() > 0.0);
+    assert_eq!(read(&a.join("diagnostics.csv")), read(&b.join("diagnostics.csv")), "diagnostics bit for bit");
+}

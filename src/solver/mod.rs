@@ -36,6 +36,9 @@ pub struct RunOptions {
     pub checkpoint_every: f64,
     /// Continue from this checkpoint instead of the scene's initial state.
     pub resume: Option<(crate::backend::Checkpoint, crate::output::checkpoint::RunMeta)>,
+    /// The command that continues this run from its checkpoint, named in the interrupt and
+    /// failure messages; None = `sphgpu run --resume DIR`.
+    pub continue_with: Option<String>,
 }
 
 /// Set by the Ctrl-C handler (`cli`); the run loop checks it every [`CHECK_STEPS`] steps.
@@ -182,6 +185,9 @@ pub fn run_observed(
         );
     }
     let scene_toml = toml::to_string(scene)?;
+    let continue_cmd = |dir: &std::path::Path| -> String {
+        opts.continue_with.clone().unwrap_or_else(|| format!("sphgpu run --resume {}", dir.display()))
+    };
     let (k0, mut frames, mut history) = match &opts.resume {
         Some((c, meta)) => {
             be.restore(c)?;
@@ -274,10 +280,10 @@ pub fn run_observed(
                         };
                         output::checkpoint::write(&dir.join("checkpoint.bin"), ck, &meta)?;
                         saved.push_str(&format!(
-                            "; the last good state (t = {:.6} s) is in {}: change the scene with --set and continue with `sphgpu run --resume {}`",
+                            "; the last good state (t = {:.6} s) is in {}: change the scene with --set and continue with `{}`",
                             ck.t,
                             dir.join("checkpoint.bin").display(),
-                            dir.display()
+                            continue_cmd(dir)
                         ));
                     }
                 }
@@ -309,10 +315,10 @@ pub fn run_observed(
             let at = be.time();
             let msg = match save_checkpoint(&mut be, k - 1, &frames)? {
                 Some(p) => format!(
-                    "interrupted at t = {at:.6} s (step {}): checkpoint written to {}; continue with `sphgpu run --resume {}`",
+                    "interrupted at t = {at:.6} s (step {}): checkpoint written to {}; continue with `{}`",
                     be.steps(),
                     p.display(),
-                    p.parent().map_or(String::new(), |d| d.display().to_string())
+                    continue_cmd(p.parent().unwrap_or(std::path::Path::new(".")))
                 ),
                 None => format!("interrupted at t = {at:.6} s (no output folder, so no checkpoint)"),
             };
