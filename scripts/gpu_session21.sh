@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One short device call (~1 minute): the register cap of the spanwise-periodic cube's force kernel
+# One short device call (~1 minute; written in session 6 and not run there: too little device time was left):
 # (forces_plain_3d: 84 registers, 31% occupancy in session 18) at 1,030,301 particles, h/dr 1.3,
 # through NVRTC's --maxrregcount (SPHGPU_NVRTC_OPTS; the capped kernels keep their own); then
 # `validate --resume` on the CUDA backend: a 32^2 Re 100 cavity to 3 L/U in one go, and to 1 L/U
