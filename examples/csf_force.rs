@@ -1,12 +1,13 @@
 //! Diagnostic: the net surface-tension force on the upper half of a drop at rest must be 2 sigma
-//! (per unit depth, pointing down): prints it for a few resolutions.
+//! (per unit depth, pointing down): prints it for a few resolutions. Extra arguments are scene
+//! overrides, e.g. `surface_tension.curvature=\"interface\"`.
 use sphgpu::backend::{BackendChoice, BackendOptions};
 fn main() {
+    let extra: Vec<String> = std::env::args().skip(1).collect();
     for res in [40u32, 60, 80, 120] {
-        let scene = sphgpu::validate::droplet::scene(1.0, res, 1.0)
-            .unwrap()
-            .with_overrides(&["initial_velocity.kind=\"rest\"".into()])
-            .unwrap();
+        let mut sets = vec!["initial_velocity.kind=\"rest\"".to_string()];
+        sets.extend(extra.iter().cloned());
+        let scene = sphgpu::validate::droplet::scene(1.0, res, 1.0).unwrap().with_overrides(&sets).unwrap();
         let set = sphgpu::setup::particles(&scene).unwrap();
         let p = sphgpu::setup::params(&scene, set.len()).unwrap();
         let opts = BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };

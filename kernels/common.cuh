@@ -21,6 +21,7 @@ struct Params {
     float cell_size[3];  // 1 / inv_cell (m)
     unsigned cell_div_x; // grid cells per support radius along x, m s (particles.x_split = s)
     float clip_pad_x;    // padding of a row's x clipping (m)
+    unsigned st_at_interface;  // surface tension: curvature carried to the interface (CPU only; 0 here)
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.

@@ -20,6 +20,10 @@
 #          droplet-rest-cpu.csv (its rows at the times the doc's table shows); and
 #          `droplet_probe N 0.02` (the eq. 18 start; its t = 0 row is that field's kinetic
 #          energy) -> droplet-start-N-cpu.csv
+#   interface  (not in the default STAGES, ~15 minutes) `csf_force` with
+#          surface_tension.curvature = "interface" -> droplet-csf-force-interface-cpu.txt; and
+#          the conditioned case (u0 x 3, viscosities / 4) with it at 40/60/80 across ->
+#          droplet-conditioning-interface-{40,60,80}-cpu.csv
 #   resolution  `sphgpu validate droplet --backend cpu --resolution N --periods 2.5 --sigma 1`
 #          at 40/60/80, with the case file's viscous_term = "monaghan" and with "laplacian"
 #          -> droplet-resolution-cpu.csv, droplet-history-N-cpu.csv (monaghan histories)
@@ -163,5 +167,16 @@ if has conditioning; then
     f=$R/droplet-conditioning-$name-cpu.csv
     [ "$name" = amp3-visc4 ] && f=$R/droplet-conditioning-$name-$n-cpu.csv
     cp "$T/$name$n/droplet_sweep.csv" "$f"
+  done
+fi
+
+if has interface; then
+  "$EX/csf_force" 'surface_tension.curvature="interface"' | tee "$R/droplet-csf-force-interface-cpu.txt"
+  for n in 40 60 80; do
+    "$S" validate droplet --backend cpu -q --resolution "$n" --periods 2.5 --sigma 1 \
+      --set initial_velocity.amplitude=1.92022737 --set phase.1.viscosity=0.02538762 \
+      --set phase.0.viscosity=0.0002538762 --set 'surface_tension.curvature="interface"' \
+      --out "$T/interface$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/interface N$n /" || true
+    cp "$T/interface$n/droplet_sweep.csv" "$R/droplet-conditioning-interface-$n-cpu.csv"
   done
 fi

@@ -89,6 +89,9 @@ pub struct Params {
     /// Padding of the x clipping of a row (m): 1e-4 of the transverse cell, far above float32
     /// rounding, so the clipping never drops a candidate the distance test would keep.
     pub clip_pad_x: f32,
+    /// Surface tension: 1 = the curvature carried to the interface
+    /// (`surface_tension.curvature = "interface"`, CPU backend only), 0 = at the particle.
+    pub st_at_interface: u32,
 }
 
 impl Params {

@@ -63,13 +63,19 @@ pub struct Scene {
     pub output: Output,
 }
 
-#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SurfaceTension {
     /// Surface-tension coefficient sigma (N/m, or N in 2D per unit depth); 0 (default) = off, and
     /// the colour-gradient and curvature stages are neither allocated nor run.
     #[serde(default)]
     pub coefficient: f64,
+    /// Where the curvature is taken: "particle" (default; Adami 2010: the divergence of the
+    /// normal at each particle) or "interface": that curvature carried to the interface along the
+    /// normal, kappa / (1 + d kappa / (D - 1)), with d the particle's distance from the interface
+    /// read from its kernel's share of the other phase. CPU backend only in this version.
+    #[serde(default = "default_curvature")]
+    pub curvature: String,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -101,6 +107,16 @@ impl Default for InitialVelocity {
     fn default() -> Self {
         InitialVelocity { kind: default_rest(), center: Vec::new(), amplitude: 0.0, r0: 0.0 }
     }
+}
+
+impl Default for SurfaceTension {
+    fn default() -> Self {
+        SurfaceTension { coefficient: 0.0, curvature: default_curvature() }
+    }
+}
+
+fn default_curvature() -> String {
+    "particle".into()
 }
 
 fn default_viscous_term() -> String {
@@ -611,6 +627,12 @@ impl Scene {
         let st = self.surface_tension.coefficient;
         if !(st >= 0.0 && st.is_finite()) {
             bail!("surface_tension.coefficient = {st}: must be >= 0 (N/m); 0 turns surface tension off");
+        }
+        if !["particle", "interface"].contains(&self.surface_tension.curvature.as_str()) {
+            bail!(
+                "surface_tension.curvature = \"{}\": choose \"particle\" or \"interface\"",
+                self.surface_tension.curvature
+            );
         }
         if !["laplacian", "monaghan"].contains(&self.viscous_term.as_str()) {
             bail!("viscous_term = \"{}\": choose \"laplacian\" or \"monaghan\"", self.viscous_term);

@@ -226,6 +226,8 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     p.visc_form = (scene.viscous_term == "monaghan") as u32;
     // threshold of a reliable interface normal, |grad c| > 0.01 / h (pysph's examples; notes (c))
     p.st_eps = (0.01 / h) as f32;
+    p.st_at_interface =
+        (scene.surface_tension.coefficient > 0.0 && scene.surface_tension.curvature == "interface") as u32;
     Ok(*p)
 }
 

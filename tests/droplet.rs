@@ -63,3 +63,36 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let b = sphgpu::solver::build(&drop, &opts).unwrap().memory_bytes();
     assert_eq!(b - a, 20 * 1600, "extra bytes of the droplet over the cavity at N = 1600: {}", b as i64 - a as i64);
 }
+
+/// The static CSF force on the upper half of a drop at rest (lattice start, 60 x 60, sigma = 1):
+/// the exact value is -2 sigma (the Laplace jump sigma/R on the chord 2R). The curvature taken at
+/// the particles overestimates it by 10.5%: the force sits on the heavy side of the interface,
+/// where a drop's level sets are tighter than the interface (kappa = 1/(R - d)). Carried to the
+/// interface (`surface_tension.curvature = "interface"`) it is within 1%; the test allows 3%,
+/// and checks the particle form's known excess (8-13%) so that a change of either shows.
+#[test]
+fn static_csf_force_with_the_curvature_at_the_interface() {
+    let force = |curvature: &str| -> f64 {
+        let scene = droplet::scene(1.0, 60, 0.1)
+            .unwrap()
+            .with_overrides(&[
+                "initial_velocity.kind=\"rest\"".to_string(),
+                format!("surface_tension.curvature=\"{curvature}\""),
+            ])
+            .unwrap();
+        let p = sphgpu::setup::params(&scene, sphgpu::setup::particles(&scene).unwrap().len()).unwrap();
+        let opts = sphgpu::backend::BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
+        let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
+        let c = be.checkpoint().unwrap();
+        (0..c.id.len())
+            .filter(|&i| c.pos[2 * i + 1] > 0.5 && c.phase[i] == 1)
+            .map(|i| p.mass[1] as f64 * c.acc[2 * i + 1] as f64)
+            .sum()
+    };
+    let (at_particle, at_interface) = (force("particle") / -2.0 - 1.0, force("interface") / -2.0 - 1.0);
+    eprintln!(
+        "static CSF force on the upper half, relative error: particle {at_particle:+.4}, interface {at_interface:+.4}"
+    );
+    assert!(at_interface.abs() < 0.03, "interface curvature: force off by {at_interface:+.4}");
+    assert!((0.08..0.13).contains(&at_particle), "particle curvature: force off by {at_particle:+.4} (known +0.105)");
+}

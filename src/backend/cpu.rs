@@ -266,6 +266,10 @@ pub struct Cpu<const D: usize> {
     /// Colour gradient grad c and curvature div n (surface tension only; else empty).
     gradc: Vec<[f32; D]>,
     kappa: Vec<f32>,
+    /// `surface_tension.curvature = "interface"`: the other phase's share of each particle's
+    /// kernel, and the table that turns it into the distance to the interface (else empty).
+    cfrac: Vec<f32>,
+    depth_table: Vec<f32>,
     keys: Vec<u64>,
     hash: Vec<u32>,
     x_tmp: Vec<[f32; D]>,
@@ -284,6 +288,9 @@ pub struct Cpu<const D: usize> {
     grid_valid: bool,
     counters: Counters,
 }
+
+/// Entries of the distance-from-interface table (fractions 0 to 1/2 in steps of 1/512).
+const DEPTH_TABLE_LEN: usize = 257;
 
 impl<const D: usize> Cpu<D> {
     /// (fewest, most) neighbours of any particle (zero counts while the cell table is stale).
@@ -338,6 +345,12 @@ impl<const D: usize> Cpu<D> {
             gradc: if st_on { vec![[0.0; D]; n] } else { Vec::new() },
             shift: if params.shift_a > 0.0 { vec![[0.0; D]; n] } else { Vec::new() },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
+            cfrac: if st_on && params.st_at_interface != 0 { vec![0.0; n] } else { Vec::new() },
+            depth_table: if st_on && params.st_at_interface != 0 {
+                kernel::plane_depth_table(D, DEPTH_TABLE_LEN)
+            } else {
+                Vec::new()
+            },
             keys: vec![0; n],
             hash: vec![0; n],
             x_tmp: vec![[0.0; D]; n],
@@ -385,6 +398,9 @@ impl<const D: usize> Cpu<D> {
         if self.p.st_coef > 0.0 {
             self.gradc.resize(n, [0.0; D]);
             self.kappa.resize(n, 0.0);
+            if !self.depth_table.is_empty() {
+                self.cfrac.resize(n, 0.0);
+            }
         }
         self.p.n = n as u32;
     }
@@ -640,6 +656,21 @@ impl<const D: usize> Cpu<D> {
                 g[k] = sigma[i] * acc[k];
             }
         });
+        if !self.cfrac.is_empty() {
+            // sum_j V_j W_ij over the other phase / over all, V_j = 1 / sigma_j
+            self.cfrac.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, f)| {
+                let pi = phase[i];
+                let (mut oth, mut tot) = (0.0f32, 0.0f32);
+                view.visit(i, |j, _, r2, _| {
+                    let w = kernel::w(r2, inv_h, p.w_norm) * pterm[j][1].sqrt();
+                    tot += w;
+                    if phase[j] != pi {
+                        oth += w;
+                    }
+                });
+                *f = if tot > 0.0 { oth / tot } else { 0.0 };
+            });
+        }
         self.counters.surface_tension += t0.elapsed();
     }
 
@@ -692,6 +723,22 @@ impl<const D: usize> Cpu<D> {
             });
             *kap = if den != 0.0 { D as f32 * num / den } else { 0.0 };
         });
+        if !self.cfrac.is_empty() {
+            // the curvature of the interface, not of the level set through the particle: a
+            // particle d inside its phase sees kappa = (D-1)/(R -+ d) on a circle / sphere of
+            // radius R, so kappa_interface = kappa / (1 + d kappa / (D - 1))
+            let (cfrac, table, h) = (&self.cfrac, &self.depth_table, p.h);
+            self.kappa.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, kap)| {
+                if *kap == 0.0 {
+                    return;
+                }
+                let d = h * kernel::depth_of(table, cfrac[i]);
+                let den = 1.0 + d * *kap / (D as f32 - 1.0);
+                if den > 0.25 {
+                    *kap /= den;
+                }
+            });
+        }
         self.counters.surface_tension += t0.elapsed();
     }
 
@@ -991,7 +1038,11 @@ impl<const D: usize> Backend for Cpu<D> {
         let n = self.x.len() as u64;
         let d = D as u64;
         n * (4 * d * 5 + 4 * 4 + 4 * 3 + 8)
-            + 4 * (self.phase.len() + self.phase_tmp.len() + self.kappa.len()) as u64
+            + 4 * (self.phase.len()
+                + self.phase_tmp.len()
+                + self.kappa.len()
+                + self.cfrac.len()
+                + self.depth_table.len()) as u64
             + 4 * d * (self.gradc.len() + self.shift.len()) as u64
             + 4 * self.cell_start.len() as u64
     }

@@ -574,6 +574,11 @@ pub fn create(
 
 impl Cuda {
     pub fn new(params: &Params, set: &ParticleSet, st: Stepping, opts: &super::BackendOptions) -> Result<Cuda> {
+        if params.st_at_interface != 0 {
+            bail!(
+                "surface_tension.curvature = \"interface\" runs on the CPU backend only in this version: use --backend cpu, or --set 'surface_tension.curvature=\"particle\"' on CUDA"
+            );
+        }
         let (block, profile) = (opts.block_size, opts.profile);
         let ctx = open_context()?;
         // a created stream: the legacy default stream cannot be captured into a graph

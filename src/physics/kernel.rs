@@ -37,6 +37,65 @@ pub fn grad_factor(r2: f32, inv_h: f32, gfac: f32) -> f32 {
     gfac * t * t * t
 }
 
+/// Fraction of the kernel's mass beyond a plane at distance `delta` h from its centre (0.5 at
+/// the centre, 0 from 2h on): the other phase's share of a particle's kernel when a flat
+/// interface lies `delta` h away, in `dim` dimensions. Numerical quadrature (h = 1).
+pub fn beyond_plane(dim: usize, delta: f64) -> f64 {
+    let a = norm(dim, 1.0);
+    let wq = |q: f64| if q >= 2.0 { 0.0 } else { a * (1.0 - 0.5 * q).powi(4) * (2.0 * q + 1.0) };
+    // the kernel integrated over the plane at distance x from the centre
+    let sheet = |x: f64| -> f64 {
+        let rmax = (4.0 - x * x).max(0.0).sqrt();
+        let n = 200;
+        let hstep = rmax / n as f64;
+        (0..n)
+            .map(|k| {
+                let y = (k as f64 + 0.5) * hstep;
+                let q = (x * x + y * y).sqrt();
+                // 2D: both signs of y; 3D: the ring of radius y
+                if dim == 2 {
+                    2.0 * wq(q)
+                } else {
+                    2.0 * PI * y * wq(q)
+                }
+            })
+            .sum::<f64>()
+            * hstep
+    };
+    let delta = delta.clamp(0.0, 2.0);
+    let n = 400;
+    let step = (2.0 - delta) / n as f64;
+    (0..n).map(|k| sheet(delta + (k as f64 + 0.5) * step)).sum::<f64>() * step
+}
+
+/// Inverse of [`beyond_plane`] as a table: `depth[k]` is the distance (units of h) from a flat
+/// interface at which the other phase holds the fraction k / (2 (len - 1)) of the kernel, k = 0
+/// ..= len - 1 (fraction 0 to 1/2).
+pub fn plane_depth_table(dim: usize, len: usize) -> Vec<f32> {
+    let fine: Vec<(f64, f64)> = (0..=800).map(|k| 2.0 * k as f64 / 800.0).map(|d| (beyond_plane(dim, d), d)).collect();
+    (0..len)
+        .map(|k| {
+            let f = 0.5 * k as f64 / (len - 1) as f64;
+            // fine is decreasing in fraction; find the bracketing pair
+            let idx = fine.iter().position(|&(fr, _)| fr <= f).unwrap_or(fine.len() - 1).max(1);
+            let ((f0, d0), (f1, d1)) = (fine[idx - 1], fine[idx]);
+            let t = if f0 > f1 { (f0 - f) / (f0 - f1) } else { 0.0 };
+            (d0 + t * (d1 - d0)) as f32
+        })
+        .collect()
+}
+
+/// Distance (units of h) from a flat interface for the other phase's fraction `f` of the
+/// kernel, read from a [`plane_depth_table`] with linear interpolation (f clamped to [0, 1/2]).
+#[inline]
+pub fn depth_of(table: &[f32], f: f32) -> f32 {
+    let last = (table.len() - 1) as f32;
+    let u = (f.clamp(0.0, 0.5) * 2.0 * last).min(last);
+    let k0 = (u as usize).min(table.len() - 2);
+    let t = u - k0 as f32;
+    table[k0] + t * (table[k0 + 1] - table[k0])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -64,6 +123,35 @@ mod tests {
             }
             assert!((s - 1.0).abs() < 2e-3, "dim {dim}: integral {s}");
         }
+    }
+
+    /// Half the kernel lies beyond a plane through its centre, none beyond 2h; the fraction falls
+    /// monotonically, and the depth table inverts it (3D: the closed form 2 pi int_x^2 W(s) s ds
+    /// of the sheet integral, integrated once more by a fine midpoint rule, at x = 0.5 h).
+    #[test]
+    fn beyond_plane_and_its_inverse() {
+        for dim in [2usize, 3] {
+            assert!((beyond_plane(dim, 0.0) - 0.5).abs() < 1e-4, "dim {dim}: {}", beyond_plane(dim, 0.0));
+            assert!(beyond_plane(dim, 2.0).abs() < 1e-12);
+            let f: Vec<f64> = (0..=20).map(|k| beyond_plane(dim, 0.1 * k as f64)).collect();
+            assert!(f.windows(2).all(|w| w[1] < w[0]), "dim {dim}: not decreasing: {f:?}");
+            let t = plane_depth_table(dim, 257);
+            assert!(t[256].abs() < 1e-3 && (t[0] - 2.0).abs() < 0.05, "dim {dim}: ends {} {}", t[0], t[256]);
+            for d in [0.2f64, 0.7, 1.3] {
+                let back = depth_of(&t, beyond_plane(dim, d) as f32) as f64;
+                assert!((back - d).abs() < 0.01, "dim {dim}: depth of {d} h read back as {back}");
+            }
+        }
+        let a = norm(3, 1.0);
+        let wq = |q: f64| a * (1.0 - 0.5 * q).powi(4) * (2.0 * q + 1.0);
+        let n = 4000;
+        let sheet = |x: f64| {
+            let st = (2.0 - x) / n as f64;
+            2.0 * PI * (0..n).map(|k| x + (k as f64 + 0.5) * st).map(|s| wq(s) * s).sum::<f64>() * st
+        };
+        let st = 1.5 / n as f64;
+        let exact: f64 = (0..n).map(|k| sheet(0.5 + (k as f64 + 0.5) * st)).sum::<f64>() * st;
+        assert!((beyond_plane(3, 0.5) - exact).abs() < 1e-4, "3D at 0.5 h: {} against {exact}", beyond_plane(3, 0.5));
     }
 
     /// The analytic gradient matches a central difference of W.
