@@ -20,11 +20,11 @@
 #          droplet-rest-cpu.csv (its rows at the times the doc's table shows); and
 #          `droplet_probe N 0.02` (the eq. 18 start; its t = 0 row is that field's kinetic
 #          energy) -> droplet-start-N-cpu.csv
-#   interface  (not in the default STAGES, ~20 minutes) `csf_force` with
+#   interface  (not in the default STAGES, ~35 minutes) `csf_force` with
 #          surface_tension.curvature = "interface" -> droplet-csf-force-interface-cpu.txt; the
 #          conditioned case (u0 x 3, viscosities / 4) with it at 40/60/80 across ->
-#          droplet-conditioning-interface-{40,60,80}-cpu.csv; the issue's case with it at 60/80
-#          -> droplet-interface-{60,80}-cpu.csv
+#          droplet-conditioning-interface-{40,60,80}-cpu.csv; the issue's case with it at 60/80/120
+#          -> droplet-interface-{60,80,120}-cpu.csv
 #   resolution  `sphgpu validate droplet --backend cpu --resolution N --periods 2.5 --sigma 1`
 #          at 40/60/80, with the case file's viscous_term = "monaghan" and with "laplacian"
 #          -> droplet-resolution-cpu.csv, droplet-history-N-cpu.csv (monaghan histories)
@@ -180,8 +180,9 @@ if has interface; then
       --out "$T/interface$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/interface N$n /" || true
     cp "$T/interface$n/droplet_sweep.csv" "$R/droplet-conditioning-interface-$n-cpu.csv"
   done
-  # the issue's own case (Ca and Ca^2/We as given) with it, 60 and 80 across -> droplet-interface-{60,80}-cpu.csv
-  for n in 60 80; do
+  # the issue's own case (Ca and Ca^2/We as given) with it, 60, 80 and 120 across (120: ~15 minutes)
+  # -> droplet-interface-{60,80,120}-cpu.csv
+  for n in 60 80 120; do
     "$S" validate droplet --backend cpu -q --resolution "$n" --periods 2.5 --sigma 1 \
       --set 'surface_tension.curvature="interface"' --out "$T/issue$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/issue case N$n /" || true
     cp "$T/issue$n/droplet_sweep.csv" "$R/droplet-interface-$n-cpu.csv"
