@@ -21,7 +21,7 @@ struct Params {
     float cell_size[3];  // 1 / inv_cell (m)
     unsigned cell_div_x; // grid cells per support radius along x, m s (particles.x_split = s)
     float clip_pad_x;    // padding of a row's x clipping (m)
-    unsigned st_at_interface;  // surface tension: curvature carried to the interface (CPU only; 0 here)
+    unsigned st_at_interface;  // surface tension: curvature carried to the interface (1) or not (0)
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
@@ -69,6 +69,19 @@ __device__ __forceinline__ float kernel_w(float r2, float inv_h, float a) {
 }
 
 // grad_i W_ij = F r_ij, F = gfac (1 - q/2)^3.
+// Entries of the distance-from-interface table (physics::kernel::DEPTH_TABLE_LEN).
+#define DEPTH_TABLE_LEN 257u
+
+// Distance (units of h) from a flat interface for the other phase's kernel share f, read from
+// the table with linear interpolation (physics::kernel::depth_of, the same float arithmetic).
+__device__ __forceinline__ float depth_of(const float* __restrict__ table, float f) {
+    const float last = (float)(DEPTH_TABLE_LEN - 1u);
+    float u = fminf(fminf(fmaxf(f, 0.0f), 0.5f) * 2.0f * last, last);
+    unsigned k0 = min((unsigned)u, DEPTH_TABLE_LEN - 2u);
+    float t = u - (float)k0;
+    return table[k0] + t * (table[k0 + 1] - table[k0]);
+}
+
 __device__ __forceinline__ float kernel_f(float r2, float inv_h, float gfac) {
     float q = sqrtf(r2) * inv_h;
     if (q >= 2.0f) return 0.0f;

@@ -66,11 +66,12 @@ extern "C" __global__ void density_box_3d(DENSITY_ARGS) DENSITY_ENTRY(3, false)
 template <int D>
 __device__ void colour_gradient(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                                 const float* __restrict__ sigma, const float2* __restrict__ pterm,
-                                const unsigned* __restrict__ phase, float* const* gc, unsigned tpp) {
+                                const unsigned* __restrict__ phase, float* const* gc, float* __restrict__ cfrac,
+                                unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float acc[D] = {};
-    float si = 0.0f;
+    float si = 0.0f, oth = 0.0f, tot = 0.0f;
     if (i < P.n) {
         float xi[D];
 #pragma unroll
@@ -80,7 +81,13 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
         si = sigma[i];
         float is2 = pterm[i].y;
         for_each_neighbour<D, true>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned) {
-            if (__ldg(&phase[j]) == pi) return;
+            bool other = __ldg(&phase[j]) != pi;
+            if (cfrac) {  // the other phase's share of sum_j V_j W_ij (curvature at the interface)
+                float wv = kernel_w(r2, inv_h, P.w_norm) * sqrtf(__ldg(&pterm[j]).y);
+                tot += wv;
+                if (other) oth += wv;
+            }
+            if (!other) return;
             float w = (is2 + __ldg(&pterm[j]).y) * 0.5f * kernel_f(r2, inv_h, P.gfac);
 #pragma unroll
             for (int k = 0; k < D; ++k) acc[k] += w * r[k];
@@ -88,9 +95,14 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
     }
 #pragma unroll
     for (int k = 0; k < D; ++k) acc[k] = group_sum(acc[k], tpp);
+    if (cfrac) {  // a scene-wide switch: every lane of the warp takes part
+        oth = group_sum(oth, tpp);
+        tot = group_sum(tot, tpp);
+    }
     if (i < P.n && lane == 0) {
 #pragma unroll
         for (int k = 0; k < D; ++k) gc[k][i] = si * acc[k];
+        if (cfrac) cfrac[i] = tot > 0.0f ? oth / tot : 0.0f;
     }
 }
 
@@ -111,7 +123,8 @@ __device__ __forceinline__ bool unit_normal(const float* g, float eps2, float* n
 template <int D>
 __device__ void curvature(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                           const float2* __restrict__ pterm, const unsigned* __restrict__ phase,
-                          const float* const* gc, float* __restrict__ kappa, unsigned tpp) {
+                          const float* const* gc, float* __restrict__ kappa, const float* __restrict__ cfrac,
+                          const float* __restrict__ depth, unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float num = 0.0f, den = 0.0f;
@@ -148,34 +161,44 @@ __device__ void curvature(const Params& P, const float* const* x, const unsigned
     }
     num = group_sum(num, tpp);
     den = group_sum(den, tpp);
-    if (i < P.n && lane == 0) kappa[i] = (reliable && den != 0.0f) ? (float)D * num / den : 0.0f;
+    if (i < P.n && lane == 0) {
+        float k = (reliable && den != 0.0f) ? (float)D * num / den : 0.0f;
+        if (cfrac && k != 0.0f) {
+            // the curvature of the interface, not of the level set through the particle:
+            // kappa / (1 + d kappa / (D - 1)), d the distance into the particle's own phase
+            float d = P.h * depth_of(depth, cfrac[i]);
+            float q = 1.0f + d * k / ((float)D - 1.0f);
+            if (q > 0.25f) k /= q;
+        }
+        kappa[i] = k;
+    }
 }
 
 #define ST_ARGS                                                                                                \
     const Params P, const float *__restrict__ x0, const float *__restrict__ x1, const float *__restrict__ x2,  \
         const unsigned *__restrict__ cell_start, const float *__restrict__ sigma,                              \
         const float2 *__restrict__ pterm, const unsigned *__restrict__ phase, float *gc0, float *gc1, float *gc2, \
-        float *__restrict__ kappa, unsigned tpp
+        float *__restrict__ kappa, float *__restrict__ cfrac, const float *__restrict__ depth, unsigned tpp
 
 extern "C" __global__ void colour_gradient_2d(ST_ARGS) {
     const float* x[3] = {x0, x1, x2};
     float* gc[3] = {gc0, gc1, gc2};
-    colour_gradient<2>(P, x, cell_start, sigma, pterm, phase, gc, tpp);
+    colour_gradient<2>(P, x, cell_start, sigma, pterm, phase, gc, cfrac, tpp);
 }
 extern "C" __global__ void colour_gradient_3d(ST_ARGS) {
     const float* x[3] = {x0, x1, x2};
     float* gc[3] = {gc0, gc1, gc2};
-    colour_gradient<3>(P, x, cell_start, sigma, pterm, phase, gc, tpp);
+    colour_gradient<3>(P, x, cell_start, sigma, pterm, phase, gc, cfrac, tpp);
 }
 extern "C" __global__ void curvature_2d(ST_ARGS) {
     const float* x[3] = {x0, x1, x2};
     const float* gc[3] = {gc0, gc1, gc2};
-    curvature<2>(P, x, cell_start, pterm, phase, gc, kappa, tpp);
+    curvature<2>(P, x, cell_start, pterm, phase, gc, kappa, cfrac, depth, tpp);
 }
 extern "C" __global__ void curvature_3d(ST_ARGS) {
     const float* x[3] = {x0, x1, x2};
     const float* gc[3] = {gc0, gc1, gc2};
-    curvature<3>(P, x, cell_start, pterm, phase, gc, kappa, tpp);
+    curvature<3>(P, x, cell_start, pterm, phase, gc, kappa, cfrac, depth, tpp);
 }
 
 // FULL = false: the single-phase body (no phase ids, CSF or shifting), chosen by the host for

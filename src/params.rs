@@ -90,7 +90,7 @@ pub struct Params {
     /// rounding, so the clipping never drops a candidate the distance test would keep.
     pub clip_pad_x: f32,
     /// Surface tension: 1 = the curvature carried to the interface
-    /// (`surface_tension.curvature = "interface"`, CPU backend only), 0 = at the particle.
+    /// (`surface_tension.curvature = "interface"`), 0 = at the particle.
     pub st_at_interface: u32,
 }
 

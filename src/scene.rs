@@ -73,7 +73,7 @@ pub struct SurfaceTension {
     /// Where the curvature is taken: "particle" (default; Adami 2010: the divergence of the
     /// normal at each particle) or "interface": that curvature carried to the interface along the
     /// normal, kappa / (1 + d kappa / (D - 1)), with d the particle's distance from the interface
-    /// read from its kernel's share of the other phase. CPU backend only in this version.
+    /// read from its kernel's share of the other phase.
     #[serde(default = "default_curvature")]
     pub curvature: String,
 }

@@ -199,11 +199,6 @@ const CLI_CASES: &[CliCase] = &[
         &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "surface_tension.curvature=\"mean\"", "--t-end", "0.001"],
         &["surface_tension.curvature = \"mean\": choose \"particle\" or \"interface\""],
     ),
-    CliCase {
-        args: &["run", "cases/droplet.toml", "--backend", "cuda", "-q", "--out", "{out}", "--set", "surface_tension.curvature=\"interface\"", "--t-end", "0.001"],
-        expect: &["surface_tension.curvature = \"interface\" runs on the CPU backend only in this version: use --backend cpu"],
-        needs_no_gpu: false,
-    },
     cli(
         &["validate", "cavity-re100", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
         &["--resume: no checkpoint in ", " (write one with --checkpoint-every, or stop a run with Ctrl-C; give the folder with --out)"],

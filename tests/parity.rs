@@ -101,6 +101,37 @@ fn cpu_and_cuda_agree_on_the_droplet() {
     assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
 }
 
+/// The droplet with `surface_tension.curvature = "interface"` (the other phase's kernel share and
+/// the curvature carried to the interface): the same bounds as the default droplet above; and
+/// the option must move the GPU's velocities as it moves the CPU's (1.1e-3 rel L2 after one step
+/// on the CPU), within 25%, so it took effect there in the same way.
+#[test]
+fn cpu_and_cuda_agree_on_the_droplet_with_the_curvature_at_the_interface() {
+    if common::backend(BackendChoice::Cuda).is_none() {
+        return;
+    }
+    let with = |c: &str| {
+        sphgpu::validate::droplet::scene(1.0, 40, 1.0)
+            .unwrap()
+            .with_overrides(&["time.dt=5e-6".into(), format!("surface_tension.curvature=\"{c}\"")])
+            .unwrap()
+    };
+    let (si, sp) = (with("interface"), with("particle"));
+    let (c, g) = (run(BackendChoice::Cpu, &si, &[1], None), run(BackendChoice::Cuda, &si, &[1], None));
+    let (c0, g0) = (run(BackendChoice::Cpu, &sp, &[1], None), run(BackendChoice::Cuda, &sp, &[1], None));
+    let dv = rel_l2(&c[0].vel, &g[0].vel);
+    let dr = rel_l2(&c[0].rho, &g[0].rho);
+    let (moved_cpu, moved_gpu) = (rel_l2(&c0[0].vel, &c[0].vel), rel_l2(&g0[0].vel, &g[0].vel));
+    eprintln!(
+        "droplet (interface curvature) parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}; the option moves the velocities by {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)"
+    );
+    assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
+    assert!(
+        moved_cpu > 1e-4 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25,
+        "the option moves the CPU by {moved_cpu:.3e} and the GPU by {moved_gpu:.3e}"
+    );
+}
+
 /// The default cavity (fixed dt 5e-4) on the CPU, advanced 5 steps, and on the GPU (one thread
 /// per particle) at its start; None without a GPU.
 fn cavity_on_both_after_5_steps() -> Option<(Box<dyn sphgpu::backend::Backend>, Box<dyn sphgpu::backend::Backend>)> {

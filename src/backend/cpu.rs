@@ -289,9 +289,6 @@ pub struct Cpu<const D: usize> {
     counters: Counters,
 }
 
-/// Entries of the distance-from-interface table (fractions 0 to 1/2 in steps of 1/512).
-const DEPTH_TABLE_LEN: usize = 257;
-
 impl<const D: usize> Cpu<D> {
     /// (fewest, most) neighbours of any particle (zero counts while the cell table is stale).
     fn neighbour_extremes(&self) -> (NeighbourExtreme, NeighbourExtreme) {
@@ -347,7 +344,7 @@ impl<const D: usize> Cpu<D> {
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
             cfrac: if st_on && params.st_at_interface != 0 { vec![0.0; n] } else { Vec::new() },
             depth_table: if st_on && params.st_at_interface != 0 {
-                kernel::plane_depth_table(D, DEPTH_TABLE_LEN)
+                kernel::plane_depth_table(D, kernel::DEPTH_TABLE_LEN)
             } else {
                 Vec::new()
             },

@@ -335,6 +335,10 @@ struct Buffers {
     /// Colour gradient and curvature (surface tension only).
     gradc: Option<[CudaSlice<f32>; 3]>,
     kappa: Option<CudaSlice<f32>>,
+    /// `surface_tension.curvature = "interface"`: the other phase's kernel share per particle, and
+    /// the distance-from-interface table (physics::kernel::plane_depth_table).
+    cfrac: Option<CudaSlice<f32>>,
+    depth: Option<CudaSlice<f32>>,
     /// Particle-shifting displacement (shifting only).
     shift: Option<[CudaSlice<f32>; 3]>,
     /// Counting sort: cell hash per particle, its slot in the cell (then the sorted hashes),
@@ -364,6 +368,8 @@ struct Ptrs {
     phase: [u64; 2],
     gradc: [u64; 3],
     kappa: u64,
+    cfrac: u64,
+    depth: u64,
     shift: [u64; 3],
     keys: u64,
     slots: u64,
@@ -446,6 +452,9 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
     }
     if p.st_coef > 0.0 {
         words += n * (d + 1); // colour gradient, curvature
+        if p.st_at_interface != 0 {
+            words += n + crate::physics::kernel::DEPTH_TABLE_LEN as u64; // kernel shares, depth table
+        }
     }
     if p.shift_a > 0.0 {
         words += n * d; // shifting displacement
@@ -504,6 +513,7 @@ fn alloc_buffers(
     per_particle: usize,
 ) -> Result<Buffers> {
     let ncells = params.ncell_total as usize + 1;
+    let interface = params.st_coef > 0.0 && params.st_at_interface != 0;
     let a = |len: usize, what: &str| alloc::<f32>(stream, len, free0, per_particle, what);
     let au = |len: usize, what: &str| alloc::<u32>(stream, len, free0, per_particle, what);
     let three = |what: &str| -> Result<[CudaSlice<f32>; 3]> {
@@ -521,6 +531,13 @@ fn alloc_buffers(
         phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
         gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
         kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
+        cfrac: if interface { Some(a(n, "kernel shares of the other phase")?) } else { None },
+        depth: if interface {
+            let table = crate::physics::kernel::plane_depth_table(dim, crate::physics::kernel::DEPTH_TABLE_LEN);
+            Some(stream.clone_htod(&table).map_err(|e| drv(e, "uploading the depth table"))?)
+        } else {
+            None
+        },
         shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
         keys: au(n, "sort keys")?,
         slots: au(n, "sort slots")?,
@@ -551,6 +568,8 @@ fn ptrs_of(bufs: &Buffers, stream: &Arc<CudaStream>, dim: usize) -> Ptrs {
         phase: bufs.phase.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
         gradc: bufs.gradc.as_ref().map_or([0; 3], p3),
         kappa: bufs.kappa.as_ref().map_or(0, |b| ptr(b, s)),
+        cfrac: bufs.cfrac.as_ref().map_or(0, |b| ptr(b, s)),
+        depth: bufs.depth.as_ref().map_or(0, |b| ptr(b, s)),
         shift: bufs.shift.as_ref().map_or([0; 3], p3),
         keys: ptr(&bufs.keys, s),
         slots: ptr(&bufs.slots, s),
@@ -574,11 +593,6 @@ pub fn create(
 
 impl Cuda {
     pub fn new(params: &Params, set: &ParticleSet, st: Stepping, opts: &super::BackendOptions) -> Result<Cuda> {
-        if params.st_at_interface != 0 {
-            bail!(
-                "surface_tension.curvature = \"interface\" runs on the CPU backend only in this version: use --backend cpu, or --set 'surface_tension.curvature=\"particle\"' on CUDA"
-            );
-        }
         let (block, profile) = (opts.block_size, opts.profile);
         let ctx = open_context()?;
         // a created stream: the legacy default stream cannot be captured into a graph
@@ -853,9 +867,10 @@ impl Cuda {
                 for k in 0..3 {
                     l.arg(&pr.gradc[k]);
                 }
-                l.arg(&pr.kappa).arg(&tpp);
+                l.arg(&pr.kappa).arg(&pr.cfrac).arg(&pr.depth).arg(&tpp);
                 // SAFETY: surface tension implies two phases, so phase, gradc and kappa are
-                // allocated n-element buffers; matches ST_ARGS in kernels/sph.cu.
+                // allocated n-element buffers; cfrac (n) and depth (DEPTH_TABLE_LEN) are
+                // allocated or both null; matches ST_ARGS in kernels/sph.cu.
                 unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, stage))?;
             }
         }

@@ -85,6 +85,10 @@ pub fn plane_depth_table(dim: usize, len: usize) -> Vec<f32> {
         .collect()
 }
 
+/// Entries of the distance-from-interface table of both backends (fractions 0 to 1/2 in steps of
+/// 1/512); mirrors DEPTH_TABLE_LEN in kernels/common.cuh.
+pub const DEPTH_TABLE_LEN: usize = 257;
+
 /// Distance (units of h) from a flat interface for the other phase's fraction `f` of the
 /// kernel, read from a [`plane_depth_table`] with linear interpolation (f clamped to [0, 1/2]).
 #[inline]
