@@ -4,7 +4,8 @@
 # - all GPU tests (the automatic x split is new since they last ran), with the slab exchange's
 #   (the device path against the CPU backend) and tests/mpi.rs with CUDA ranks;
 # - the paper case with the automatic x split, with each of --fast-math's NVRTC options alone,
-#   and with other threads per particle in the density pass (SPHGPU_TPP_DENSITY);
+#   and with other threads per particle in the density pass (SPHGPU_TPP_DENSITY: slower, and removed
+#   after this run; its rows need a binary of commit de65f27);
 # - MPI on one GPU at 262,144 particles: single process against 1, 2 and 4 CUDA ranks, the
 #   particles now kept on the device;
 # - the 3D cavity at 1M particles: stage split, threads per particle, Nsight Compute on the

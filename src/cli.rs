@@ -471,22 +471,36 @@ fn on_interrupt_checkpoint() {
     });
 }
 
+/// The checkpoint in `dir` and the scene it carries (before any --set).
+fn read_resume(
+    dir: &std::path::Path,
+) -> Result<(Scene, (crate::backend::Checkpoint, crate::output::checkpoint::RunMeta))> {
+    let (c, meta) = crate::output::checkpoint::read(&dir.join("checkpoint.bin"))?;
+    let s = Scene::from_toml(&meta.scene_toml, &format!("scene in {}/checkpoint.bin", dir.display()))?;
+    Ok((s, (c, meta)))
+}
+
+/// `--checkpoint-every`: a simulated time >= 0 (0 = only on Ctrl-C).
+fn check_checkpoint_every(s: f64) -> Result<()> {
+    if !(s >= 0.0 && s.is_finite()) {
+        bail!("--checkpoint-every {s}: give a simulated time >= 0 (s)");
+    }
+    Ok(())
+}
+
 fn run_cmd(a: RunArgs) -> Result<()> {
     let mut resume = None;
     let base = match (&a.input.scene, &a.resume) {
         (Some(_), Some(_)) => bail!("give a scene or --resume DIR, not both: a checkpoint carries its scene"),
         (_, Some(dir)) => {
-            let (c, meta) = crate::output::checkpoint::read(&dir.join("checkpoint.bin"))?;
-            let s = Scene::from_toml(&meta.scene_toml, &format!("scene in {}/checkpoint.bin", dir.display()))?;
-            resume = Some((c, meta));
+            let (s, r) = read_resume(dir)?;
+            resume = Some(r);
             s
         }
         (Some(p), None) => Scene::load(p)?,
         (None, None) => Scene::default_cavity(),
     };
-    if !(a.checkpoint_every >= 0.0 && a.checkpoint_every.is_finite()) {
-        bail!("--checkpoint-every {}: give a simulated time >= 0 (s)", a.checkpoint_every);
-    }
+    check_checkpoint_every(a.checkpoint_every)?;
     let scene = base.with_overrides(&a.input.overrides())?;
     let out = match (&a.resume, &a.out) {
         (Some(dir), None) => dir.clone(),
@@ -1059,9 +1073,7 @@ fn write_record(
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
-    if !(a.checkpoint_every >= 0.0 && a.checkpoint_every.is_finite()) {
-        bail!("--checkpoint-every {}: give a simulated time >= 0 (s)", a.checkpoint_every);
-    }
+    check_checkpoint_every(a.checkpoint_every)?;
     let one_cavity = a.ladder.is_empty() && CASES.iter().any(|c| c.name == a.case);
     if (a.resume || a.checkpoint_every > 0.0) && !one_cavity {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
@@ -1109,8 +1121,8 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
                 out.display()
             );
         }
-        let (c, meta) = crate::output::checkpoint::read(&path)?;
-        let s = Scene::from_toml(&meta.scene_toml, &format!("scene in {}", path.display()))?.with_overrides(&a.sets)?;
+        let (s, (c, meta)) = read_resume(&out)?;
+        let s = s.with_overrides(&a.sets)?;
         if s.name != scene.name {
             bail!(
                 "--resume: the checkpoint in {} is of scene `{}`, not of case {} (scene `{}`): give the case it was written by",
@@ -1120,8 +1132,8 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
                 scene.name
             );
         }
-        // the restored state itself is not sampled (its densities are refreshed by the next
-        // step), so the averaging window must lie wholly after it
+        // the restored state itself is not observed (solver::run_observed), so the averaging
+        // window must lie wholly after it
         if !(c.t < s.time.t_end - cavity::AVERAGE_WINDOW - 1e-9) {
             bail!(
                 "--resume: the checkpoint is at t = {:.6} s, not before the averaging window of the last {} s before the end time {} s: raise the end time with --set time.t_end=T (T > {:.6})",

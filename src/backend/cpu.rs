@@ -637,11 +637,23 @@ impl<const D: usize> Cpu<D> {
         let p = &self.p;
         let (pterm, sigma, phase) = (&self.pterm, &self.sigma, &self.phase);
         let inv_h = 1.0 / p.h;
-        self.gradc.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, g)| {
+        // one visit per particle: the colour gradient and, with the curvature carried to the
+        // interface, the other phase's share of sum_j V_j W_ij (V_j = 1 / sigma_j)
+        let share = !self.cfrac.is_empty();
+        let colour = |i: usize| -> ([f32; D], f32) {
             let pi = phase[i];
             let mut acc = [0.0f32; D];
+            let (mut oth, mut tot) = (0.0f32, 0.0f32);
             view.visit(i, |j, r, r2, _| {
-                if phase[j] == pi {
+                let other = phase[j] != pi;
+                if share {
+                    let w = kernel::w(r2, inv_h, p.w_norm) * pterm[j][1].sqrt();
+                    tot += w;
+                    if other {
+                        oth += w;
+                    }
+                }
+                if !other {
                     return;
                 }
                 let w = (pterm[i][1] + pterm[j][1]) * 0.5 * kernel::grad_factor(r2, inv_h, p.gfac);
@@ -649,24 +661,17 @@ impl<const D: usize> Cpu<D> {
                     acc[k] += w * r[k];
                 }
             });
-            for k in 0..D {
-                g[k] = sigma[i] * acc[k];
+            for a in acc.iter_mut() {
+                *a *= sigma[i];
             }
-        });
-        if !self.cfrac.is_empty() {
-            // sum_j V_j W_ij over the other phase / over all, V_j = 1 / sigma_j
-            self.cfrac.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, f)| {
-                let pi = phase[i];
-                let (mut oth, mut tot) = (0.0f32, 0.0f32);
-                view.visit(i, |j, _, r2, _| {
-                    let w = kernel::w(r2, inv_h, p.w_norm) * pterm[j][1].sqrt();
-                    tot += w;
-                    if phase[j] != pi {
-                        oth += w;
-                    }
-                });
-                *f = if tot > 0.0 { oth / tot } else { 0.0 };
+            (acc, if tot > 0.0 { oth / tot } else { 0.0 })
+        };
+        if share {
+            (&mut self.gradc, &mut self.cfrac).into_par_iter().enumerate().with_min_len(256).for_each(|(i, (g, f))| {
+                (*g, *f) = colour(i);
             });
+        } else {
+            self.gradc.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, g)| *g = colour(i).0);
         }
         self.counters.surface_tension += t0.elapsed();
     }
@@ -679,6 +684,7 @@ impl<const D: usize> Cpu<D> {
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
         let (pterm, gradc, phase) = (&self.pterm, &self.gradc, &self.phase);
+        let (cfrac, table) = (&self.cfrac, &self.depth_table);
         let inv_h = 1.0 / p.h;
         let eps2 = p.st_eps * p.st_eps;
         let unit = |g: &[f32; D]| -> Option<[f32; D]> {
@@ -718,24 +724,22 @@ impl<const D: usize> Cpu<D> {
                 num += dot * fv;
                 den += r2 * fv;
             });
-            *kap = if den != 0.0 { D as f32 * num / den } else { 0.0 };
+            let k = if den != 0.0 { D as f32 * num / den } else { 0.0 };
+            *kap = if k != 0.0 && !cfrac.is_empty() {
+                // the curvature of the interface, not of the level set through the particle: a
+                // particle d inside its phase sees kappa = (D-1)/(R -+ d) on a circle / sphere
+                // of radius R, so kappa_interface = kappa / (1 + d kappa / (D - 1))
+                let d = p.h * kernel::depth_of(table, cfrac[i]);
+                let q = 1.0 + d * k / (D as f32 - 1.0);
+                if q > 0.25 {
+                    k / q
+                } else {
+                    k
+                }
+            } else {
+                k
+            };
         });
-        if !self.cfrac.is_empty() {
-            // the curvature of the interface, not of the level set through the particle: a
-            // particle d inside its phase sees kappa = (D-1)/(R -+ d) on a circle / sphere of
-            // radius R, so kappa_interface = kappa / (1 + d kappa / (D - 1))
-            let (cfrac, table, h) = (&self.cfrac, &self.depth_table, p.h);
-            self.kappa.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, kap)| {
-                if *kap == 0.0 {
-                    return;
-                }
-                let d = h * kernel::depth_of(table, cfrac[i]);
-                let den = 1.0 + d * *kap / (D as f32 - 1.0);
-                if den > 0.25 {
-                    *kap /= den;
-                }
-            });
-        }
         self.counters.surface_tension += t0.elapsed();
     }
 

@@ -400,9 +400,6 @@ pub struct Cuda {
     parity: usize,
     /// Threads per particle in density and forces.
     tpp: u32,
-    /// Threads per particle in the density pass: `tpp` unless the experiment switch
-    /// SPHGPU_TPP_DENSITY (a power of two up to 32) sets it (docs/performance.md).
-    tpp_density: u32,
     /// The last block of kick_drift scans the cell counts (small grids) instead of two launches.
     fuse_scan: bool,
     /// Cell table by the paper's shared-memory kernel (default) or straight from the sort's scan.
@@ -638,11 +635,6 @@ impl Cuda {
             _ => threads_per_particle(n, sms),
         }
         .min(block);
-        let tpp_density = std::env::var("SPHGPU_TPP_DENSITY")
-            .ok()
-            .and_then(|s| s.parse::<u32>().ok())
-            .filter(|t| t.is_power_of_two() && *t <= 32)
-            .map_or(tpp, |t| t.min(block));
         let fuse_scan = ncells <= FUSED_SCAN_CELLS;
         // experiment switch (docs/performance.md): SPHGPU_CELL_RANGES=scan skips the paper's
         // cell-range kernel
@@ -664,7 +656,6 @@ impl Cuda {
             ptrs,
             parity: 0,
             tpp,
-            tpp_density,
             fuse_scan,
             paper_cell_ranges,
             density_kernel,
@@ -839,20 +830,18 @@ impl Cuda {
         let smem = if self.paper_cell_ranges { 4 * (b + 1) } else { 0 };
         unsafe { l.launch(self.cfg(grid, b, smem)) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
         mark(&mut events)?;
-        // 4. density + EOS (tpp_density threads per particle)
+        // 4. density + EOS (tpp threads per particle)
         let tpp = self.tpp;
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
-        let tpp_d = self.tpp_density;
-        let dgrid = (n as u64 * tpp_d as u64).div_ceil(b as u64) as u32;
         let f = self.f(&self.density_kernel);
         let mut l = s.launch_builder(f);
         l.arg(&self.p);
         for k in 0..3 {
             l.arg(&pr.pos[q][k]);
         }
-        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp_d);
+        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp);
         // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
-        unsafe { l.launch(self.cfg(dgrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
+        unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
         mark(&mut events)?;
         // 4b. surface tension: colour gradient, then curvature (only when the scene has it)
         if self.bufs.kappa.is_some() {
@@ -1010,6 +999,32 @@ fn launch_cfg(grid: u32, block: u32, smem: u32) -> LaunchConfig {
 
 /// Threads per block of the slab kernels (fixed launch shape).
 const SLAB_BLOCK: u32 = 256;
+
+/// One `slab_unpack` launch (kernels/exchange.cu): `count` records of `rl` words at the device
+/// address `records` into the particle slots from `offset` on, halo copies marked when `halo`
+/// is 1; `fields` as `Cuda::slab_fields`.
+struct SlabUnpack {
+    records: u64,
+    count: u32,
+    offset: u32,
+    halo: u32,
+    rl: u32,
+}
+
+impl SlabUnpack {
+    fn launch(&self, s: &CudaStream, f: &CudaFunction, fields: &[u64; 14]) -> Result<()> {
+        let mut l = s.launch_builder(f);
+        l.arg(&self.records).arg(&self.count).arg(&self.offset).arg(&self.halo).arg(&self.rl);
+        for x in fields {
+            l.arg(x);
+        }
+        // SAFETY: the caller's: `count` records at `records`, and offset + count within the
+        // particle buffers the fields point to; the signature matches SLAB_UNPACK_ARGS.
+        unsafe { l.launch(launch_cfg(self.count.div_ceil(SLAB_BLOCK), SLAB_BLOCK, 0)) }
+            .map_err(|e| drv(e, "slab_unpack"))?;
+        Ok(())
+    }
+}
 
 // SAFETY: #[repr(C)] of 8- and 4-byte scalars mirrored by `struct SlabCut` in kernels/exchange.cu
 // (tests/params_layout.rs checks the size).
@@ -1321,15 +1336,8 @@ impl Backend for Cuda {
         // SAFETY: the record buffers hold the scanned totals; fields of n particles.
         unsafe { l.launch(launch_cfg(nb, SLAB_BLOCK, 0)) }.map_err(|e| drv(e, "slab_pack"))?;
         if rewrite && kept > 0 {
-            let (count, offset, halo) = (kept as u32, 0u32, 0u32);
-            let mut l = s.launch_builder(&fu);
-            l.arg(&keep).arg(&count).arg(&offset).arg(&halo).arg(&rl32);
-            for f in &fields {
-                l.arg(f);
-            }
-            // SAFETY: kept <= n records into the first kept slots of the particle arrays.
-            unsafe { l.launch(launch_cfg(count.div_ceil(SLAB_BLOCK), SLAB_BLOCK, 0)) }
-                .map_err(|e| drv(e, "slab_unpack"))?;
+            // kept <= n records into the first kept slots of the particle arrays
+            SlabUnpack { records: keep, count: kept as u32, offset: 0, halo: 0, rl: rl32 }.launch(&s, &fu, &fields)?;
         }
         let mut out = SlabOut { kept: if migrate { kept } else { n as usize }, ..Default::default() };
         if words > 0 {
@@ -1377,15 +1385,10 @@ impl Backend for Cuda {
         // SAFETY: the pinned buffer stays untouched until the synchronize below.
         unsafe { cudarc::driver::result::memcpy_htod_async(recv, &host[..records.len()], s.cu_stream()) }
             .map_err(|e| drv(e, "uploading slab records"))?;
-        let (count32, halo32, rl32) = (count as u32, halo as u32, rl as u32);
-        let mut l = s.launch_builder(&fu);
-        l.arg(&recv).arg(&count32).arg(&offset).arg(&halo32).arg(&rl32);
-        for f in &fields {
-            l.arg(f);
-        }
-        // SAFETY: n + count <= cap slots.
-        unsafe { l.launch(launch_cfg(count32.div_ceil(SLAB_BLOCK), SLAB_BLOCK, 0)) }
-            .map_err(|e| drv(e, "slab_unpack"))?;
+        let count32 = count as u32;
+        // n + count <= cap slots
+        SlabUnpack { records: recv, count: count32, offset, halo: halo as u32, rl: rl as u32 }
+            .launch(&s, &fu, &fields)?;
         s.synchronize().map_err(|e| drv(e, "appending slab records"))?;
         self.graphs.clear();
         self.grid_valid = false;

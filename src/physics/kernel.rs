@@ -37,12 +37,19 @@ pub fn grad_factor(r2: f32, inv_h: f32, gfac: f32) -> f32 {
     gfac * t * t * t
 }
 
+/// W(q) h^d in f64 (q = r/h): the same polynomial as [`w`], for set-up quadratures.
+fn w_unit(dim: usize, q: f64) -> f64 {
+    if q >= 2.0 {
+        return 0.0;
+    }
+    norm(dim, 1.0) * (1.0 - 0.5 * q).powi(4) * (2.0 * q + 1.0)
+}
+
 /// Fraction of the kernel's mass beyond a plane at distance `delta` h from its centre (0.5 at
 /// the centre, 0 from 2h on): the other phase's share of a particle's kernel when a flat
 /// interface lies `delta` h away, in `dim` dimensions. Numerical quadrature (h = 1).
 pub fn beyond_plane(dim: usize, delta: f64) -> f64 {
-    let a = norm(dim, 1.0);
-    let wq = |q: f64| if q >= 2.0 { 0.0 } else { a * (1.0 - 0.5 * q).powi(4) * (2.0 * q + 1.0) };
+    let wq = |q: f64| w_unit(dim, q);
     // the kernel integrated over the plane at distance x from the centre
     let sheet = |x: f64| -> f64 {
         let rmax = (4.0 - x * x).max(0.0).sqrt();
@@ -146,8 +153,7 @@ mod tests {
                 assert!((back - d).abs() < 0.01, "dim {dim}: depth of {d} h read back as {back}");
             }
         }
-        let a = norm(3, 1.0);
-        let wq = |q: f64| a * (1.0 - 0.5 * q).powi(4) * (2.0 * q + 1.0);
+        let wq = |q: f64| w_unit(3, q);
         let n = 4000;
         let sheet = |x: f64| {
             let st = (2.0 - x) / n as f64;

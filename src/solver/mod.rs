@@ -145,7 +145,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult> {
 }
 
 /// [`run`], calling `observe(diagnostics, backend)` at every output time (t = 0 included), e.g.
-/// to sample fields for time averages.
+/// to sample fields for time averages. A resumed run does not observe its restored state: the
+/// backend's densities are those of its start until the next step.
 pub fn run_observed(
     scene: &Scene,
     opts: &RunOptions,
@@ -206,7 +207,9 @@ pub fn run_observed(
         }
         None => (0, Vec::new(), vec![be.diagnostics()?]),
     };
-    observe(history.last().unwrap(), be.as_mut())?;
+    if opts.resume.is_none() {
+        observe(history.last().unwrap(), be.as_mut())?;
+    }
     let vtk_every = scene.vtk_every();
     // gravity-driven scenes: the free-fall speed across the box is the scale
     let speed_scale = scene.velocity_scale().max(scene.free_fall_speed());

@@ -303,13 +303,7 @@ pub fn run_case_against(
     let early_stop = scene.time.steady_tol > 0.0;
     let keep = (AVERAGE_WINDOW / scene.output_interval()).ceil().min(1e6) as usize + 2;
     let mut recent: std::collections::VecDeque<(f64, crate::backend::Snapshot)> = Default::default();
-    // a resumed run's first observation is the restored state, whose densities are those of the
-    // backend's start until its next step: not a sample (the caller keeps the window after it)
-    let mut skip = opts.resume.is_some();
     let result = crate::solver::run_observed(scene, opts, |d, be| {
-        if std::mem::take(&mut skip) {
-            return Ok(());
-        }
         if early_stop || d.t >= t0 - 1e-9 {
             recent.push_back((d.t, be.snapshot()?));
             if recent.len() > keep {
