@@ -613,9 +613,9 @@ fn validate_analytic(a: &ValidateArgs) -> Result<()> {
         vec![16, 32, 64]
     };
     let run_one = |n: u32, opts: &RunOptions| match a.case.as_str() {
-        "taylor-green" => analytic::taylor_green(n, opts),
-        "poiseuille" => analytic::poiseuille(n, opts),
-        _ => analytic::hydrostatic(n, opts),
+        "taylor-green" => analytic::taylor_green(n, &a.sets, opts),
+        "poiseuille" => analytic::poiseuille(n, &a.sets, opts),
+        _ => analytic::hydrostatic(n, &a.sets, opts),
     };
     let backends = if a.backends.is_empty() { vec![a.common.backend] } else { a.backends.clone() };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join(&a.case));

@@ -14,6 +14,7 @@ use sphgpu::validate::analytic;
 per_backend!(poiseuille_profile, |opts| {
     let r = analytic::poiseuille(
         32,
+        &[],
         &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
     )
     .unwrap();
@@ -26,6 +27,7 @@ per_backend!(poiseuille_profile, |opts| {
 per_backend!(taylor_green_decay, |opts| {
     let r = analytic::taylor_green(
         32,
+        &[],
         &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
     )
     .unwrap();
@@ -37,9 +39,11 @@ per_backend!(taylor_green_decay, |opts| {
 // the wall ghosts carry the hydrostatic pressure correction), and the tank at rest: largest
 // speed below 1e-3 sqrt(g H) after 3 s (measured 1.4e-4).
 per_backend!(hydrostatic_tank, |opts| {
-    let r = analytic::hydrostatic(32, &RunOptions { out_dir: None, backend: opts, quiet: true, ..Default::default() })
-        .unwrap();
+    let r =
+        analytic::hydrostatic(32, &[], &RunOptions { out_dir: None, backend: opts, quiet: true, ..Default::default() })
+            .unwrap();
     eprintln!("hydrostatic 32 on {}: gradient error {:.3e}, details {:?}", r.backend, r.error, r.details);
     assert!(r.error <= 0.01, "pressure-gradient error {:.3e}", r.error);
     assert!(r.details[2].1 < 1e-3, "residual speed {:.3e} sqrt(gH)", r.details[2].1);
 });
+

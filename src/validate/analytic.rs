@@ -47,8 +47,9 @@ pub fn least_squares_slope(x: &[f64], y: &[f64]) -> f64 {
 /// Taylor-Green at `resolution` particles across the unit box: relative error of the energy
 /// decay rate (fit of ln E over t >= 0.4) against 2b = -16 pi^2 nu / L^2, plus the L2 velocity
 /// error at t_end relative to the analytic amplitude.
-pub fn taylor_green(resolution: u32, opts: &RunOptions) -> Result<CaseErrors> {
+pub fn taylor_green(resolution: u32, sets: &[String], opts: &RunOptions) -> Result<CaseErrors> {
     let sc = Scene::from_toml(TAYLOR_GREEN, "cases/taylor_green.toml")?
+        .with_overrides(sets)?
         .with_overrides(&[format!("particles.resolution={resolution}"), "output.vtk=false".into()])?;
     let l = sc.domain.size[0];
     let nu = sc.phases[0].viscosity / sc.phases[0].density;
@@ -126,8 +127,8 @@ fn poiseuille_l2(s: &Snapshot, f: f64, l: f64, nu: f64) -> f64 {
 /// Poiseuille with `resolution` particles across the channel: L2 error of the particle
 /// velocities against the steady profile at t_end (~10 diffusion times) and against the
 /// transient series at t = 0.05 s, both relative to u_max.
-pub fn poiseuille(resolution: u32, opts: &RunOptions) -> Result<CaseErrors> {
-    let base = Scene::from_toml(POISEUILLE, "cases/poiseuille.toml")?;
+pub fn poiseuille(resolution: u32, sets: &[String], opts: &RunOptions) -> Result<CaseErrors> {
+    let base = Scene::from_toml(POISEUILLE, "cases/poiseuille.toml")?.with_overrides(sets)?;
     // resolution counts particles across the channel (y); the scene's counts along x
     let rx = (resolution as f64 * base.domain.size[0] / base.domain.size[1]).round() as u32;
     let sc = base.with_overrides(&[format!("particles.resolution={rx}"), "output.vtk=false".into()])?;
@@ -158,8 +159,9 @@ pub fn poiseuille(resolution: u32, opts: &RunOptions) -> Result<CaseErrors> {
 /// Hydrostatic tank with `resolution` particles across: relative error of the pressure gradient
 /// (least-squares slope of p against y over the particles between 0.1 H and 0.9 H) against
 /// -rho g with the particles' mean density, and the largest residual speed over sqrt(g H).
-pub fn hydrostatic(resolution: u32, opts: &RunOptions) -> Result<CaseErrors> {
+pub fn hydrostatic(resolution: u32, sets: &[String], opts: &RunOptions) -> Result<CaseErrors> {
     let sc = Scene::from_toml(HYDROSTATIC, "cases/hydrostatic.toml")?
+        .with_overrides(sets)?
         .with_overrides(&[format!("particles.resolution={resolution}"), "output.vtk=false".into()])?;
     let g = -sc.gravity[1];
     let hgt = sc.domain.size[1];
