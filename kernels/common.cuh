@@ -22,6 +22,7 @@ struct Params {
     unsigned cell_div_x; // grid cells per support radius along x, m s (particles.x_split = s)
     float clip_pad_x;    // padding of a row's x clipping (m)
     unsigned st_at_interface;  // surface tension: curvature carried to the interface (1) or not (0)
+    unsigned density_form;     // 0: summation; 1: continuity (sigma evolved by its rate)
 };
 
 // Time-stepping state kept on the device so that a step needs no host round trip.

@@ -58,6 +58,31 @@ extern "C" __global__ void cell_rank(const unsigned* keys, unsigned n, const uns
     perm[dst] = i;
 }
 
+// Continuity density (density = "continuity"; null pointers otherwise): the reorder also carries
+// sigma and its rate into the new order and writes the pressure of the predicted
+// sigma* = sigma + dt dsig, which the force pass reads (no density pass).
+struct Continuity {
+    const float* sg_in;
+    const float* ds_in;
+    float* sg_out;
+    float* ds_out;
+    float* pres;
+    float2* pterm;
+    const StepState* st;
+};
+
+__device__ __forceinline__ void continuity_reorder(const Params& P, const Continuity& C, unsigned src, unsigned dst) {
+    float sg = C.sg_in[src], ds = C.ds_in[src];
+    C.sg_out[dst] = sg;
+    C.ds_out[dst] = ds;
+    float s = sg + (float)C.st->dt * ds;
+    float p = tait(P.mass[0] * s, P.rho0[0], P.eos_b[0], P.gamma, P.p_background);
+    if (P.clamp_negative) p = fmaxf(p, 0.0f);
+    float is2 = 1.0f / (s * s);
+    C.pres[dst] = p;
+    C.pterm[dst] = make_float2(p * is2, is2);
+}
+
 // The paper's cell-range kernel, with CSR offsets: each thread stages its sorted hash in shared
 // memory, thread 0 also the previous block's last hash; thread i then writes cell_start[c] = i
 // for every cell c in (hash[i-1], hash[i]] (empty cells included, so no clearing pass), and the
@@ -66,7 +91,7 @@ template <int D>
 __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const unsigned* perm, unsigned* cell_start,
                                     const float* const* xin, float* const* xout, const float* const* vin,
                                     float* const* vout, const unsigned* id_in, unsigned* id_out,
-                                    const unsigned* ph_in, unsigned* ph_out) {
+                                    const unsigned* ph_in, unsigned* ph_out, const Continuity& C) {
     extern __shared__ unsigned sh_hash[];  // blockDim.x + 1 entries
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned n = P.n;
@@ -89,6 +114,7 @@ __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const 
     }
     id_out[i] = id_in[j];
     if (ph_in) ph_out[i] = ph_in[j];  // multiphase scenes only
+    if (C.sg_in) continuity_reorder(P, C, j, i);
 }
 
 // The alternative to the paper's kernel: the scan's offsets already are the cell table, so each
@@ -98,7 +124,7 @@ template <int D>
 __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const unsigned* offsets,
                                   const unsigned* bucket, const float* const* xin, float* const* xout,
                                   const float* const* vin, float* const* vout, const unsigned* id_in,
-                                  unsigned* id_out, const unsigned* ph_in, unsigned* ph_out) {
+                                  unsigned* id_out, const unsigned* ph_in, unsigned* ph_out, const Continuity& C) {
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= P.n) return;
     unsigned dst = rank_in_cell(i, keys[i], offsets, bucket);
@@ -109,41 +135,48 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
     }
     id_out[dst] = id_in[i];
     if (ph_in) ph_out[dst] = ph_in[i];
+    if (C.sg_in) continuity_reorder(P, C, i, dst);
 }
+
+// The continuity density's arrays (all null with the summation density).
+#define CONT_ARGS                                                                                         \
+    const float *sg_in, const float *ds_in, float *sg_out, float *ds_out, float *pres, float2 *pterm, \
+        const StepState *st
 
 // The component pointers of a reorder's arguments as arrays (the _2d/_3d entry points).
 #define REORDER_ARRAYS                                    \
     const float* xi[3] = {xi0, xi1, xi2};                 \
     float* xo[3] = {xo0, xo1, xo2};                       \
     const float* vi[3] = {vi0, vi1, vi2};                 \
-    float* vo[3] = {vo0, vo1, vo2};
+    float* vo[3] = {vo0, vo1, vo2};                       \
+    Continuity C = {sg_in, ds_in, sg_out, ds_out, pres, pterm, st};
 
 #define CRO_ARGS                                                                                                   \
     const Params P, const unsigned *keys, const unsigned *offsets, const unsigned *bucket, const float *xi0,       \
         const float *xi1, const float *xi2, float *xo0, float *xo1, float *xo2, const float *vi0, const float *vi1, \
         const float *vi2, float *vo0, float *vo1, float *vo2, const unsigned *id_in, unsigned *id_out,           \
-        const unsigned *ph_in, unsigned *ph_out
+        const unsigned *ph_in, unsigned *ph_out, CONT_ARGS
 
 extern "C" __global__ void cell_rank_reorder_2d(CRO_ARGS) {
     REORDER_ARRAYS
-    cell_rank_reorder<2>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out);
+    cell_rank_reorder<2>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
 }
 extern "C" __global__ void cell_rank_reorder_3d(CRO_ARGS) {
     REORDER_ARRAYS
-    cell_rank_reorder<3>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out);
+    cell_rank_reorder<3>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
 }
 
 #define CRR_ARGS                                                                                                   \
     const Params P, const unsigned *hash, const unsigned *perm, unsigned *cell_start, const float *xi0,              \
         const float *xi1, const float *xi2, float *xo0, float *xo1, float *xo2, const float *vi0, const float *vi1, \
         const float *vi2, float *vo0, float *vo1, float *vo2, const unsigned *id_in, unsigned *id_out, \
-        const unsigned *ph_in, unsigned *ph_out
+        const unsigned *ph_in, unsigned *ph_out, CONT_ARGS
 
 extern "C" __global__ void cell_ranges_reorder_2d(CRR_ARGS) {
     REORDER_ARRAYS
-    cell_ranges_reorder<2>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out);
+    cell_ranges_reorder<2>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
 }
 extern "C" __global__ void cell_ranges_reorder_3d(CRR_ARGS) {
     REORDER_ARRAYS
-    cell_ranges_reorder<3>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out);
+    cell_ranges_reorder<3>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
 }

@@ -209,10 +209,16 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                        const unsigned* __restrict__ cell_start, const float2* __restrict__ pterm, float* const* acc,
                        float* const* vout, StepState* st, const StepLimits& L, const unsigned* __restrict__ phase,
                        const float* __restrict__ sigma, const float* __restrict__ kappa,
-                       float* const* shift, unsigned tpp) {
+                       float* const* shift, float* __restrict__ sig_out, float* __restrict__ dsig_out,
+                       unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     bool active = i < P.n;
+    // continuity density: d sigma_i/dt = sum_j f_ij (v_i - v_j') . r_ij, v_j' the mirror of v_j
+    // for an image (the rate of the summation with its images), then sigma += dt rate; plain
+    // bodies only (the scene check allows it with one phase and no shifting)
+    bool cont = !FULL && dsig_out != nullptr;
+    float rate = 0.0f;
     float ai[D], grad_c[D], grad_cw[D];
 #pragma unroll
     for (int k = 0; k < D; ++k) {
@@ -274,12 +280,15 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
             }
             // v_i - v_j, with a ghost's no-slip velocity 2 u_wall - v_j
             float vij[D];
+            float vr_m = 0.0f;
 #pragma unroll
             for (int k = 0; k < D; ++k) {
                 float vj = __ldg(&v[k][j]);
+                if (cont) vr_m += (vi[k] - ((s & (3u << (2 * k))) ? -vj : vj)) * r[k];
                 if (s) vj = twice_wall_vel(P, s, k) - vj;
                 vij[k] = vi[k] - vj;
             }
+            if (cont) rate += f * vr_m;
             float visc_f = mu * (ti.y + tj.y) * f;
             if (P.visc_form == 1u) {
                 // central-force form (Monaghan, Cleary & Gingold 2006): (d + 2) (v_ij . r_ij) r_ij
@@ -309,6 +318,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     }
 #pragma unroll
     for (int k = 0; k < D; ++k) ai[k] = group_sum(ai[k], tpp);
+    if (cont) rate = group_sum(rate, tpp);
     if (shifting) {
 #pragma unroll
         for (int k = 0; k < D; ++k) grad_c[k] = group_sum(grad_c[k], tpp);
@@ -322,6 +332,12 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         unsigned pi = phase_of(phase, i);
         float inv_m = 1.0f / P.mass[pi];
         float dt = (float)st->dt;
+        if (cont) {
+            // the corrector sigma^{n+1} = sigma^n + dt rate (the reorder's copy of sigma^n is
+            // `sigma`; the state array sig_out is not read by this pass)
+            sig_out[i] = sigma[i] + dt * rate;
+            dsig_out[i] = rate;
+        }
         if (shifting) {
             // particle shifting (Skillen 2013): dr = -A h |v| dt grad C, capped at 0.1 h
             float speed2 = 0.0f;
@@ -382,7 +398,8 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         const float *__restrict__ v0, const float *__restrict__ v1, const float *__restrict__ v2,                  \
         const unsigned *__restrict__ cell_start, const float2 *__restrict__ pterm, float *a0, float *a1, float *a2, \
         float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, const unsigned *__restrict__ phase, \
-        const float *__restrict__ sigma, const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2, unsigned tpp
+        const float *__restrict__ sigma, const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2,     \
+        float *__restrict__ sig_out, float *__restrict__ dsig_out, unsigned tpp
 
 // Four bodies per dimension, chosen by the host from the scene: forces_* (everything),
 // forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting) and
@@ -403,7 +420,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float* a[3] = {a0, a1, a2};                                                               \
         float* vo[3] = {vo0, vo1, vo2};                                                           \
         float* sh[3] = {sh0, sh1, sh2};                                                           \
-        forces<DIM, FULLB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, tpp); \
+        forces<DIM, FULLB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, sig_out, dsig_out, tpp); \
     }
 extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) FORCE_ENTRY(2, true, true)
 extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_box_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false)

@@ -121,6 +121,8 @@ pub struct BenchConfig {
     /// Grid cells along x per transverse cell of every point (particles.x_split); None = the
     /// scene default.
     pub x_split: Option<u32>,
+    /// The density of every point ("summation" or "continuity"); None = the scene's (summation).
+    pub density: Option<String>,
     /// CUDA kernels with relaxed float arithmetic (`BackendOptions::fast_math`).
     pub fast_math: bool,
     /// Timed steps per point; None = about [`TARGET_SECONDS`] of wall time per point.
@@ -146,6 +148,7 @@ impl Default for BenchConfig {
             h_over_dr: vec![2.0],
             cells_per_support: None,
             x_split: None,
+            density: None,
             fast_math: false,
             steps: None,
             warmup: 10,
@@ -359,7 +362,12 @@ fn plan(cfg: &BenchConfig) -> Result<Vec<Point>> {
         if let Some(sx) = cfg.x_split {
             set.push(format!("particles.x_split={sx}"));
         }
-        s.with_overrides(&set)
+        if let Some(d) = &cfg.density {
+            set.push(format!("density={d:?}"));
+        }
+        let s = s.with_overrides(&set)?;
+        s.validate()?;
+        Ok(s)
     };
     let mut points = Vec::new();
     for &be in &backends {

@@ -278,6 +278,10 @@ pub struct BenchArgs {
     /// [default: the scene's, automatic].
     #[arg(long)]
     pub x_split: Option<u32>,
+    /// Density of every point: summation (the paper's) or continuity (one neighbour pass a
+    /// step; see docs/scenes.md) [default: summation].
+    #[arg(long)]
+    pub density: Option<String>,
     /// CUDA points with relaxed float arithmetic (as `run --fast-math`).
     #[arg(long)]
     pub fast_math: bool,
@@ -1236,6 +1240,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         h_over_dr: a.h_over_dr,
         cells_per_support: a.cells_per_support,
         x_split: a.x_split,
+        density: a.density,
         fast_math: a.fast_math,
         steps: a.steps,
         warmup: a.warmup,

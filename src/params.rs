@@ -92,6 +92,9 @@ pub struct Params {
     /// Surface tension: 1 = the curvature carried to the interface
     /// (`surface_tension.curvature = "interface"`), 0 = at the particle.
     pub st_at_interface: u32,
+    /// Density: 0 = summation (sigma_i = sum_j W_ij every step), 1 = continuity (sigma_i
+    /// evolved by d sigma_i/dt = sum_j v_ij . grad W_ij from the force pass).
+    pub density_form: u32,
 }
 
 impl Params {

@@ -47,6 +47,12 @@ pub struct Scene {
     /// Monaghan form 2 mu e:e. See docs/validation.md (oscillating droplet).
     #[serde(default = "default_viscous_term")]
     pub viscous_term: String,
+    /// Density: "summation" (default; the paper's and Hu & Adams' sigma_i = sum_j W_ij, one
+    /// neighbour pass per step) or "continuity" (sigma evolved by its rate
+    /// d sigma_i/dt = sum_j v_ij . grad W_ij, summed in the force pass, so a step has one
+    /// neighbour pass instead of two; single-phase scenes only).
+    #[serde(default = "default_density")]
+    pub density: String,
     /// Body acceleration (m/s^2), one entry per axis (default: zero, and the gravity term is skipped).
     #[serde(default)]
     pub gravity: Vec<f64>,
@@ -117,6 +123,10 @@ impl Default for SurfaceTension {
 
 fn default_curvature() -> String {
     "particle".into()
+}
+
+fn default_density() -> String {
+    "summation".into()
 }
 
 fn default_viscous_term() -> String {
@@ -636,6 +646,21 @@ impl Scene {
         }
         if !["laplacian", "monaghan"].contains(&self.viscous_term.as_str()) {
             bail!("viscous_term = \"{}\": choose \"laplacian\" or \"monaghan\"", self.viscous_term);
+        }
+        if !["summation", "continuity"].contains(&self.density.as_str()) {
+            bail!("density = \"{}\": choose \"summation\" or \"continuity\"", self.density);
+        }
+        if self.density == "continuity" && self.phases.len() > 1 {
+            bail!(
+                "density = \"continuity\" with {} phases: the continuity density is for single-phase scenes; use \"summation\" (Hu & Adams) for multiphase flow",
+                self.phases.len()
+            );
+        }
+        if self.density == "continuity" && self.particles.shifting > 0.0 {
+            bail!(
+                "density = \"continuity\" with particles.shifting = {}: a shifted particle would carry its density to a place it was not summed for; use one or the other",
+                self.particles.shifting
+            );
         }
         if self.particles.shifting > 0.0 && self.phases.len() > 1 {
             bail!("particles.shifting with {} phases: shifting would move particles across the interface; use it in single-phase scenes", self.phases.len());

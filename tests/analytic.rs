@@ -47,3 +47,24 @@ per_backend!(hydrostatic_tank, |opts| {
     assert!(r.details[2].1 < 1e-3, "residual speed {:.3e} sqrt(gH)", r.details[2].1);
 });
 
+// `density = "continuity"`: the wall-bounded analytic cases keep their bounds (measured on the
+// CPU: Poiseuille steady L2 3.95e-3 as with the summation; hydrostatic gradient error 5.05e-3
+// against the summation's 3.41e-3, the ghosts' hydrostatic correction unchanged).
+per_backend!(poiseuille_and_hydrostatic_with_the_continuity_density, |opts| {
+    let sets = ["density=\"continuity\"".to_string()];
+    let o = RunOptions { out_dir: None, backend: opts, quiet: true, ..Default::default() };
+    let p = analytic::poiseuille(32, &sets, &o).unwrap();
+    let h = analytic::hydrostatic(32, &sets, &o).unwrap();
+    eprintln!(
+        "continuity on {}: poiseuille steady L2 {:.3e}, hydrostatic gradient {:.3e}",
+        p.backend, p.error, h.error
+    );
+    assert!(
+        p.error <= 0.01 && p.details[0].1 <= 0.01,
+        "poiseuille steady {:.3e}, transient {:.3e}",
+        p.error,
+        p.details[0].1
+    );
+    assert!(h.error <= 0.01, "pressure-gradient error {:.3e}", h.error);
+    assert!(h.details[2].1 < 1e-3, "residual speed {:.3e} sqrt(gH)", h.details[2].1);
+});

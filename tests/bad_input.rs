@@ -20,7 +20,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     (
         "unknown_key.toml",
         "tests/bad/unknown_key.toml: line 5, column 1: unknown field `foo`, expected one of `version`, `name`, \
-         `dim`, `domain`, `particles`, `phase`, `fill`, `eos`, `viscous_term`, `gravity`, `surface_tension`, `initial_velocity`, `time`, `output` (remove it or fix its spelling",
+         `dim`, `domain`, `particles`, `phase`, `fill`, `eos`, `viscous_term`, `density`, `gravity`, `surface_tension`, `initial_velocity`, `time`, `output` (remove it or fix its spelling",
     ),
     (
         "unknown_key_nested.toml",
@@ -198,6 +198,18 @@ const CLI_CASES: &[CliCase] = &[
     cli(
         &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "surface_tension.curvature=\"mean\"", "--t-end", "0.001"],
         &["surface_tension.curvature = \"mean\": choose \"particle\" or \"interface\""],
+    ),
+    cli(
+        &["run", "--backend", "cpu", "-q", "--out", "{out}", "--set", "density=\"sum\"", "--t-end", "0.01"],
+        &["density = \"sum\": choose \"summation\" or \"continuity\""],
+    ),
+    cli(
+        &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "density=\"continuity\"", "--t-end", "0.001"],
+        &["density = \"continuity\" with 2 phases: the continuity density is for single-phase scenes; use \"summation\" (Hu & Adams) for multiphase flow"],
+    ),
+    cli(
+        &["run", "--backend", "cpu", "-q", "--out", "{out}", "--set", "density=\"continuity\"", "--set", "particles.shifting=1", "--t-end", "0.01"],
+        &["density = \"continuity\" with particles.shifting = 1: a shifted particle would carry its density to a place it was not summed for; use one or the other"],
     ),
     cli(
         &["validate", "cavity-re100", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
@@ -487,6 +499,7 @@ const SET_KEYS: &[&str] = &[
     "domain.wall_velocity.y_max.0",
     "particles.resolution",
     "particles.h_over_dr",
+    "density",
     "phase.0.density",
     "phase.0.viscosity",
     "phases.0.viscosity",

@@ -46,3 +46,46 @@ per_backend!(re100_matches_ghia, |opts| {
     assert!(d.max_density_dev < 0.06, "max density deviation {}", d.max_density_dev);
     assert!(d.t >= 9.999, "stopped early at t = {}", d.t);
 });
+
+// `density = "continuity"` (sigma evolved by its rate in the force pass, no density pass): the
+// same case against the same Ghia bound, and the evolved density stays the summation density of
+// the same positions. Measured on the CPU backend: RMS 0.0054 (u) and 0.0057 (v), against 0.0045
+// and 0.0047 with the summation. Against the summation of the same positions after 2000 steps:
+// mean gap 5.1e-4 of rho0 (bound 2e-3), largest 9.5e-2 (bound 0.2), at the particle in the
+// lid's downstream corner (x, y = 1, 1), where the no-slip corner makes the flow singular; the
+// next largest, 1-2%, also sit at the walls.
+per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
+    let scene = Scene::default_cavity().with_overrides(&["density=\"continuity\"".into()]).unwrap();
+    let run = cavity::run_case(
+        &scene,
+        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
+        100,
+    )
+    .unwrap();
+    let (e, res) = (&run.errors, &run.result);
+    eprintln!(
+        "Re100 N=4096, continuity density, on {}: RMS u {:.4} v {:.4}, max u {:.4} v {:.4}",
+        res.summary.backend.kind, e.rms_u, e.rms_v, e.max_u, e.max_v
+    );
+    assert!(e.rms_u <= 0.008, "RMS u {:.4}", e.rms_u);
+    assert!(e.rms_v <= 0.008, "RMS v {:.4}", e.rms_v);
+    let d = res.history.last().unwrap();
+    assert!(d.t >= 9.999, "stopped early at t = {}", d.t);
+    assert!(d.max_density_dev < 0.06, "max density deviation {}", d.max_density_dev);
+    // the continuity density against the summation of the same positions (a fresh CPU
+    // backend's initial evaluation) after 2000 steps (t = 1.4 L/U, the vortex spun up)
+    let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
+    assert_eq!(be.advance(f64::INFINITY, 2000).unwrap(), 2000);
+    let s = be.snapshot().unwrap().by_id();
+    let set = sphgpu::setup::ParticleSet { dim: 2, pos: s.pos.clone(), vel: s.vel.clone(), phase: s.phase.clone() };
+    let sum_scene = Scene::default_cavity();
+    let params = sphgpu::setup::params(&sum_scene, set.len()).unwrap();
+    let cpu = common::backend(sphgpu::backend::BackendChoice::Cpu).unwrap();
+    let mut sum_be = sphgpu::backend::create(&cpu, &params, &set, sphgpu::solver::stepping(&sum_scene)).unwrap();
+    let sum = sum_be.snapshot().unwrap().by_id();
+    let gap = s.rho.iter().zip(&sum.rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    let mean = s.rho.iter().zip(&sum.rho).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / s.len() as f64;
+    eprintln!("continuity vs summation density at t = {:.3}: max gap {gap:.3e}, mean {mean:.3e} (rho0 = 1)", s.time);
+    assert!(mean < 2e-3, "mean gap to the summation density {mean:.3e}");
+    assert!(gap < 0.2, "largest gap to the summation density {gap:.3e}");
+});

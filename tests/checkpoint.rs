@@ -26,7 +26,8 @@ fn resumed_equals_uninterrupted(choice: BackendChoice, extra: &[&str], exact: bo
     let Some(b) = common::backend(choice) else { return };
     let opts = |dir: Option<PathBuf>| RunOptions { out_dir: dir, backend: b, quiet: true, ..Default::default() };
     let full = solver::run(&scene(0.4, extra), &opts(None)).unwrap().last.by_id();
-    let dir = tmp(&format!("{choice:?}-{}", extra.len()));
+    let tag: String = extra.concat().chars().filter(|c| c.is_ascii_alphanumeric()).collect();
+    let dir = tmp(&format!("{choice:?}-{tag}"));
     let first = RunOptions { checkpoint_every: 0.2, ..opts(Some(dir.clone())) };
     solver::run(&scene(0.2, extra), &first).unwrap();
     let ck = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
@@ -58,6 +59,16 @@ fn resumed_cpu_run_is_bit_identical() {
 #[test]
 fn resumed_cpu_run_with_shifting_is_bit_identical() {
     resumed_equals_uninterrupted(BackendChoice::Cpu, &["particles.shifting=2"], true);
+}
+
+#[test]
+fn resumed_cpu_run_with_the_continuity_density_is_bit_identical() {
+    resumed_equals_uninterrupted(BackendChoice::Cpu, &["density=\"continuity\""], true);
+}
+
+#[test]
+fn resumed_gpu_run_with_the_continuity_density_matches_within_float_tolerance() {
+    resumed_equals_uninterrupted(BackendChoice::Cuda, &["density=\"continuity\""], false);
 }
 
 #[test]

@@ -67,6 +67,51 @@ fn cpu_and_cuda_agree_after_1_10_1000_steps() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
+/// `density = "continuity"` (the reorder carries sigma and its rate and writes the predicted
+/// pressure, the force pass sums the rate, no density pass): the bounds of the summation above
+/// with one thread per particle, and the default thread groups after one step; the option must
+/// move the GPU's densities as it moves the CPU's (5.1e-6 rel L2 after 10 steps on the CPU),
+/// within 25%.
+#[test]
+fn cpu_and_cuda_agree_with_the_continuity_density() {
+    if common::backend(BackendChoice::Cuda).is_none() {
+        return;
+    }
+    let base = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
+    let scene = base.with_overrides(&["density=\"continuity\"".into()]).unwrap();
+    let steps = [1u64, 10, 1000];
+    let c = run(BackendChoice::Cpu, &scene, &steps, None);
+    let g = run(BackendChoice::Cuda, &scene, &steps, Some(1));
+    let ga = run(BackendChoice::Cuda, &scene, &[1], None);
+    let (cs, gs) = (run(BackendChoice::Cpu, &base, &[10], None), run(BackendChoice::Cuda, &base, &[10], Some(1)));
+    let bounds = [(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)];
+    let mut failures = Vec::new();
+    for (k, &s) in steps.iter().enumerate() {
+        assert_eq!(c[k].len(), g[k].len(), "particle count");
+        assert_eq!((c[k].step, g[k].step), (s, s));
+        let dv = rel_l2(&c[k].vel, &g[k].vel);
+        let dr = rel_l2(&c[k].rho, &g[k].rho);
+        eprintln!("continuity parity (tpp 1) after {s:>4} steps: rel L2 velocity {dv:.3e}, density {dr:.3e}");
+        if dv > bounds[k].0 || dr > bounds[k].1 {
+            failures.push(format!(
+                "after {s} steps: velocity {dv:.3e} (bound {:.0e}), density {dr:.3e} (bound {:.0e})",
+                bounds[k].0, bounds[k].1
+            ));
+        }
+    }
+    let (dv, dr) = (rel_l2(&c[0].vel, &ga[0].vel), rel_l2(&c[0].rho, &ga[0].rho));
+    eprintln!("continuity parity (auto tpp) after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
+    if dv > 1e-4 || dr > 1e-6 {
+        failures.push(format!("auto tpp: velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)"));
+    }
+    let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].rho, &c[1].rho), rel_l2(&gs[0].rho, &g[1].rho));
+    eprintln!("continuity vs summation after 10 steps: density moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");
+    if !(moved_cpu > 1e-6 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25) {
+        failures.push(format!("the option moves the CPU's density by {moved_cpu:.3e}, the GPU's by {moved_gpu:.3e}"));
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
 /// The default small-N configuration (neighbours split over up to 32 threads per particle, then
 /// a tree sum): a different summation order, so a looser one-step bound.
 #[test]

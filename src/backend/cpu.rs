@@ -227,6 +227,18 @@ fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32) -> (i32, i32) {
     (lo.max(c0 - mx), hi.min(c0 + mx))
 }
 
+/// Pressure and the force loop's (p / sigma^2, 1 / sigma^2) of a particle of phase `ph` at
+/// number density `sigma`.
+#[inline(always)]
+fn pressure_terms(p: &Params, ph: usize, sigma: f32) -> (f32, [f32; 2]) {
+    let mut pr = eos::pressure(p.mass[ph] * sigma, p.rho0[ph], p.eos_b[ph], p.gamma, p.p_background);
+    if p.clamp_negative != 0 {
+        pr = pr.max(0.0); // free surface: no tension
+    }
+    let is2 = 1.0 / (sigma * sigma);
+    (pr, [pr * is2, is2])
+}
+
 /// Harmonic mean 2 a b / (a + b) of two viscosities (Hu & Adams; physics_notes (b)).
 #[inline(always)]
 pub fn harmonic_mean(a: f32, b: f32) -> f32 {
@@ -270,6 +282,10 @@ pub struct Cpu<const D: usize> {
     /// kernel, and the table that turns it into the distance to the interface (else empty).
     cfrac: Vec<f32>,
     depth_table: Vec<f32>,
+    /// `density = "continuity"`: d sigma/dt of the last force pass and the one being summed
+    /// (else empty; sigma is then state, permuted by the sort, not recomputed).
+    dsig: Vec<f32>,
+    dsig_new: Vec<f32>,
     keys: Vec<u64>,
     hash: Vec<u32>,
     x_tmp: Vec<[f32; D]>,
@@ -348,6 +364,8 @@ impl<const D: usize> Cpu<D> {
             } else {
                 Vec::new()
             },
+            dsig: if params.density_form != 0 { vec![0.0; n] } else { Vec::new() },
+            dsig_new: if params.density_form != 0 { vec![0.0; n] } else { Vec::new() },
             keys: vec![0; n],
             hash: vec![0; n],
             x_tmp: vec![[0.0; D]; n],
@@ -363,7 +381,11 @@ impl<const D: usize> Cpu<D> {
             crossings: 0,
             counters: Counters::default(),
         };
-        me.evaluate();
+        me.sort();
+        me.cell_ranges();
+        me.density(); // the initial density is the summation with either density form
+        me.interactions();
+        me.dsig.copy_from_slice(&me.dsig_new);
         me.grid_valid = true;
         me.dt_next = me.next_dt();
         Ok(me)
@@ -392,6 +414,10 @@ impl<const D: usize> Cpu<D> {
         if self.p.shift_a > 0.0 {
             self.shift.resize(n, [0.0; D]);
         }
+        if self.p.density_form != 0 {
+            self.dsig.resize(n, 0.0);
+            self.dsig_new.resize(n, 0.0);
+        }
         if self.p.st_coef > 0.0 {
             self.gradc.resize(n, [0.0; D]);
             self.kappa.resize(n, 0.0);
@@ -402,11 +428,21 @@ impl<const D: usize> Cpu<D> {
         self.p.n = n as u32;
     }
 
-    /// Sort, cell ranges, density and forces at the current positions and velocities.
-    fn evaluate(&mut self) {
+    /// Sort, cell ranges, density and forces at the current positions and velocities, `dt` the
+    /// step being taken (the continuity density's predictor).
+    fn evaluate(&mut self, dt: f32) {
         self.sort();
         self.cell_ranges();
-        self.density();
+        if self.p.density_form != 0 {
+            self.predicted_pressure(dt);
+        } else {
+            self.density();
+        }
+        self.interactions();
+    }
+
+    /// The surface-tension stages (when on) and the force pass.
+    fn interactions(&mut self) {
         if self.p.st_coef > 0.0 {
             self.colour_gradient();
             self.curvature();
@@ -448,6 +484,21 @@ impl<const D: usize> Cpu<D> {
                 .for_each(|(k, t)| *t = ph[keys[k] as u32 as usize]);
             std::mem::swap(&mut self.phase, &mut self.phase_tmp);
         }
+        if !self.dsig.is_empty() {
+            // continuity density: sigma and its rate are state, carried in the new order (pres
+            // and dsig_new, rewritten before they are read, are the scratch)
+            let keys = &self.keys;
+            let (sg, ds) = (&self.sigma, &self.dsig);
+            (&mut self.pres, &mut self.dsig_new).into_par_iter().enumerate().with_min_len(4096).for_each(
+                |(k, (a, b))| {
+                    let j = keys[k] as u32 as usize;
+                    *a = sg[j];
+                    *b = ds[j];
+                },
+            );
+            std::mem::swap(&mut self.sigma, &mut self.pres);
+            std::mem::swap(&mut self.dsig, &mut self.dsig_new);
+        }
         self.counters.sort += t0.elapsed();
     }
 
@@ -482,15 +533,22 @@ impl<const D: usize> Cpu<D> {
                 let mut sum = 0.0f32;
                 view.visit(i, |_, _, r2, _| sum += kernel::w(r2, inv_h, p.w_norm));
                 *s = sum;
-                let ph = Params::phase_of(phase, i);
-                *pr = eos::pressure(p.mass[ph] * sum, p.rho0[ph], p.eos_b[ph], p.gamma, p.p_background);
-                if p.clamp_negative != 0 {
-                    *pr = pr.max(0.0); // free surface: no tension
-                }
-                let is2 = 1.0 / (sum * sum);
-                *pt = [*pr * is2, is2];
+                (*pr, *pt) = pressure_terms(p, Params::phase_of(phase, i), sum);
             },
         );
+        self.counters.density += t0.elapsed();
+    }
+
+    /// Continuity density: the pressure of the predicted sigma* = sigma + dt dsig (dsig from
+    /// the last force pass), which the force pass of this step reads; the closing kick corrects
+    /// sigma with this pass's rate (see [`Self::kick`]). No neighbour loop.
+    fn predicted_pressure(&mut self, dt: f32) {
+        let t0 = Instant::now();
+        let p = &self.p;
+        let (sigma, dsig) = (&self.sigma, &self.dsig);
+        (&mut self.pres, &mut self.pterm).into_par_iter().enumerate().with_min_len(4096).for_each(|(i, (pr, pt))| {
+            (*pr, *pt) = pressure_terms(p, 0, sigma[i] + dt * dsig[i]);
+        });
         self.counters.density += t0.elapsed();
     }
 
@@ -509,6 +567,8 @@ impl<const D: usize> Cpu<D> {
         let shift_scale = p.shift_a * p.h * self.dt_last as f32;
         let shift_ptr = SharedMut(self.shift.as_mut_ptr());
         let monaghan = p.visc_form == 1;
+        let continuity = !self.dsig_new.is_empty();
+        let dsig_ptr = SharedMut(self.dsig_new.as_mut_ptr());
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
             let mut grad_c = [0.0f32; D];
             // density-weighted colour gradient (Adami 2010 eq. 14-15), only where kappa_i != 0
@@ -520,6 +580,7 @@ impl<const D: usize> Cpu<D> {
             let pi = Params::phase_of(phase, i);
             let xi = x[i];
             let mut acc = [0.0f32; D];
+            let mut rate = 0.0f32; // continuity: d sigma_i/dt = sum_j f_ij v_ij . r_ij
             view.visit(i, |j, r, r2, s| {
                 let f = kernel::grad_factor(r2, inv_h, p.gfac);
                 let tj = pterm[j];
@@ -557,6 +618,17 @@ impl<const D: usize> Cpu<D> {
                 let vij: [f32; D] =
                     std::array::from_fn(|k| vi[k] - if s == 0 { vj[k] } else { img_vel[s as usize][k] - vj[k] });
                 let visc_f = mu * (ti[1] + tj[1]) * f;
+                if continuity {
+                    // the rate of the summation density with its mirror images: an image moves
+                    // as the mirror of j (normal component reversed, tangential kept), not with
+                    // the no-slip velocity of the viscous term
+                    let mut vr = 0.0f32;
+                    for k in 0..D {
+                        let vjk = if s & (0b11 << (2 * k)) != 0 { -vj[k] } else { vj[k] };
+                        vr += (vi[k] - vjk) * r[k];
+                    }
+                    rate += f * vr;
+                }
                 if monaghan {
                     // central-force form (Monaghan, Cleary & Gingold 2006): (d + 2) (v_ij . r_ij) r_ij
                     let mut vr = 0.0f32;
@@ -606,6 +678,10 @@ impl<const D: usize> Cpu<D> {
                 }
                 // SAFETY: element i is written by the task that owns a[i] only.
                 unsafe { shift_ptr.write(i, dr) };
+            }
+            if continuity {
+                // SAFETY: element i is written by the task that owns a[i] only.
+                unsafe { dsig_ptr.write(i, rate) };
             }
             let inv_m = 1.0 / p.mass[pi];
             for k in 0..D {
@@ -786,6 +862,8 @@ impl<const D: usize> Cpu<D> {
         crossed
     }
 
+    /// v += dt/2 a; with the continuity density also the corrector sigma += dt dsig of this
+    /// step's force pass (sigma^{n+1} = sigma^n + dt dsig(x^{n+1}, v^{n+1/2})).
     fn kick(&mut self, dt: f32) {
         let t0 = Instant::now();
         self.v.par_iter_mut().zip(self.a.par_iter()).with_min_len(4096).for_each(|(v, a)| {
@@ -793,6 +871,10 @@ impl<const D: usize> Cpu<D> {
                 v[k] += 0.5 * dt * a[k];
             }
         });
+        if !self.dsig.is_empty() {
+            self.sigma.par_iter_mut().zip(self.dsig_new.par_iter()).with_min_len(4096).for_each(|(s, d)| *s += dt * d);
+            std::mem::swap(&mut self.dsig, &mut self.dsig_new);
+        }
         self.counters.integrate += t0.elapsed();
     }
 
@@ -827,7 +909,7 @@ impl<const D: usize> Cpu<D> {
         let dtf = dt as f32;
         self.crossings += self.kick_drift(dtf);
         self.dt_last = dt; // the shifting displacement of the next drift scales with this step
-        self.evaluate();
+        self.evaluate(dtf);
         self.kick(dtf);
         self.t += dt;
         self.step += 1;
@@ -929,16 +1011,22 @@ impl<const D: usize> Backend for Cpu<D> {
             acc: bytemuck::cast_slice(&self.a).to_vec(),
             phase: self.phase.clone(),
             shift: bytemuck::cast_slice(&self.shift).to_vec(),
+            sigma: if self.dsig.is_empty() { Vec::new() } else { self.sigma.clone() },
+            dsig: self.dsig.clone(),
         })
     }
     fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
-        c.check(self.x.len(), D, !self.phase.is_empty(), !self.shift.is_empty())?;
+        c.check(self.x.len(), D, !self.phase.is_empty(), !self.shift.is_empty(), self.p.density_form != 0)?;
         self.x.copy_from_slice(bytemuck::cast_slice(&c.pos));
         self.v.copy_from_slice(bytemuck::cast_slice(&c.vel));
         self.a.copy_from_slice(bytemuck::cast_slice(&c.acc));
         self.id.copy_from_slice(&c.id);
         self.phase.copy_from_slice(&c.phase);
         self.shift.copy_from_slice(bytemuck::cast_slice(&c.shift));
+        if !self.dsig.is_empty() {
+            self.sigma.copy_from_slice(&c.sigma);
+            self.dsig.copy_from_slice(&c.dsig);
+        }
         self.t = c.t;
         self.step = c.step;
         self.dt_next = c.dt_next;
@@ -1031,7 +1119,7 @@ impl<const D: usize> Backend for Cpu<D> {
     }
     fn reload(&mut self, c: &super::Checkpoint) -> Result<()> {
         let n = c.id.len();
-        c.check(n, D, self.p.nphase > 1, self.p.shift_a > 0.0)?;
+        c.check(n, D, self.p.nphase > 1, self.p.shift_a > 0.0, self.p.density_form != 0)?;
         self.resize(n);
         self.restore(c)
     }
@@ -1043,7 +1131,9 @@ impl<const D: usize> Backend for Cpu<D> {
                 + self.phase_tmp.len()
                 + self.kappa.len()
                 + self.cfrac.len()
-                + self.depth_table.len()) as u64
+                + self.depth_table.len()
+                + self.dsig.len()
+                + self.dsig_new.len()) as u64
             + 4 * d * (self.gradc.len() + self.shift.len()) as u64
             + 4 * self.cell_start.len() as u64
     }

@@ -341,6 +341,11 @@ struct Buffers {
     depth: Option<CudaSlice<f32>>,
     /// Particle-shifting displacement (shifting only).
     shift: Option<[CudaSlice<f32>; 3]>,
+    /// `density = "continuity"` only: sigma^n in the step's new order (the reorder's copy;
+    /// `sigma` holds the state, sigma^{n+1} after the force pass) and d sigma/dt, state [0] and
+    /// the reorder's copy [1].
+    sig_step: Option<CudaSlice<f32>>,
+    dsig: Option<[CudaSlice<f32>; 2]>,
     /// Counting sort: cell hash per particle, its slot in the cell (then the sorted hashes),
     /// bucketed indices, the stable permutation, per-cell counts and per-tile sums.
     keys: CudaSlice<u32>,
@@ -371,6 +376,9 @@ struct Ptrs {
     cfrac: u64,
     depth: u64,
     shift: [u64; 3],
+    /// 0 (null) with the summation density.
+    sig_step: u64,
+    dsig: [u64; 2],
     keys: u64,
     slots: u64,
     bucket: u64,
@@ -456,6 +464,9 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
     if p.shift_a > 0.0 {
         words += n * d; // shifting displacement
     }
+    if p.density_form != 0 {
+        words += 3 * n; // continuity: the step's copy of sigma, d sigma/dt (two buffers)
+    }
     words += 2 * ncells + ncells.div_ceil(CELL_TILE as u64); // counts, offsets, tile sums
     let bytes = 4 * words + 1024; // + step state, diagnostics
     (bytes, bytes.div_ceil(n.max(1)))
@@ -536,6 +547,12 @@ fn alloc_buffers(
             None
         },
         shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
+        sig_step: if params.density_form != 0 { Some(a(n, "number density (step copy)")?) } else { None },
+        dsig: if params.density_form != 0 {
+            Some([a(n, "density rate")?, a(n, "density rate (step copy)")?])
+        } else {
+            None
+        },
         keys: au(n, "sort keys")?,
         slots: au(n, "sort slots")?,
         bucket: au(n, "sort buckets")?,
@@ -568,6 +585,8 @@ fn ptrs_of(bufs: &Buffers, stream: &Arc<CudaStream>, dim: usize) -> Ptrs {
         cfrac: bufs.cfrac.as_ref().map_or(0, |b| ptr(b, s)),
         depth: bufs.depth.as_ref().map_or(0, |b| ptr(b, s)),
         shift: bufs.shift.as_ref().map_or([0; 3], p3),
+        sig_step: bufs.sig_step.as_ref().map_or(0, |b| ptr(b, s)),
+        dsig: bufs.dsig.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
         keys: ptr(&bufs.keys, s),
         slots: ptr(&bufs.slots, s),
         bucket: ptr(&bufs.bucket, s),
@@ -705,8 +724,9 @@ impl Cuda {
         let st0 = StepState { t_target: 0.0, ..Default::default() };
         self.stream.memcpy_htod(&[st0], &mut self.bufs.state).map_err(|e| drv(e, "uploading step state"))?;
         self.stream.synchronize().map_err(|e| drv(e, "uploading step state"))?;
-        // dt = 0: kick-drift changes nothing, forces give a(0); finish_step counts no step.
-        self.enqueue_step(self.parity, None)?;
+        // dt = 0: kick-drift changes nothing, forces give a(0); finish_step counts no step. The
+        // initial density is the summation with either density form.
+        self.enqueue_step(self.parity, None, true)?;
         self.parity ^= 1;
         self.read_state()?;
         Ok(())
@@ -732,7 +752,13 @@ impl Cuda {
 
     /// Enqueue one whole step starting from position buffer `par`. With `events`, record an
     /// event after each stage (profiling).
-    fn enqueue_step(&self, par: usize, mut events: Option<&mut Vec<cudarc::driver::CudaEvent>>) -> Result<()> {
+    /// `initial`: the density by summation also with the continuity density (the first evaluation).
+    fn enqueue_step(
+        &self,
+        par: usize,
+        mut events: Option<&mut Vec<cudarc::driver::CudaEvent>>,
+        initial: bool,
+    ) -> Result<()> {
         let d = self.dim;
         let q = 1 - par;
         let pr = &self.ptrs;
@@ -824,24 +850,41 @@ impl Cuda {
             l.arg(&pr.vel[1][k]);
         }
         l.arg(&pr.id[par]).arg(&pr.id[q]).arg(&pr.phase[par]).arg(&pr.phase[q]);
-        // SAFETY: n-element buffers (phase pointers null in single-phase scenes, never read then),
+        // continuity density: sigma and its rate into the new order, the predicted pressure
+        let continuity = pr.sig_step != 0 && !initial;
+        let null = 0u64;
+        if continuity {
+            l.arg(&pr.sigma).arg(&pr.dsig[0]).arg(&pr.sig_step).arg(&pr.dsig[1]).arg(&pr.pres).arg(&pr.pterm);
+        } else {
+            for _ in 0..6 {
+                l.arg(&null);
+            }
+        }
+        l.arg(&pr.state);
+        // SAFETY: n-element buffers (phase pointers null in single-phase scenes, never read then;
+        // the continuity pointers null with the summation density and in the initial step),
         // cell_start has ncell_total + 1 entries; dynamic shared
         // memory holds block + 1 hashes.
         let smem = if self.paper_cell_ranges { 4 * (b + 1) } else { 0 };
         unsafe { l.launch(self.cfg(grid, b, smem)) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
         mark(&mut events)?;
-        // 4. density + EOS (tpp threads per particle)
+        // 4. density + EOS (tpp threads per particle); the continuity density has none but the
+        // initial one, written to the step copy that the force pass reads
         let tpp = self.tpp;
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
-        let f = self.f(&self.density_kernel);
-        let mut l = s.launch_builder(f);
-        l.arg(&self.p);
-        for k in 0..3 {
-            l.arg(&pr.pos[q][k]);
+        // sigma^n of this step in the new order
+        let sig_now = if pr.sig_step != 0 { &pr.sig_step } else { &pr.sigma };
+        if !continuity {
+            let f = self.f(&self.density_kernel);
+            let mut l = s.launch_builder(f);
+            l.arg(&self.p);
+            for k in 0..3 {
+                l.arg(&pr.pos[q][k]);
+            }
+            l.arg(&pr.cell_start).arg(sig_now).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp);
+            // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
+            unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
         }
-        l.arg(&pr.cell_start).arg(&pr.sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp);
-        // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
-        unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
         mark(&mut events)?;
         // 4b. surface tension: colour gradient, then curvature (only when the scene has it)
         if self.bufs.kappa.is_some() {
@@ -881,10 +924,16 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.vel[0][k]);
         }
-        l.arg(&pr.state).arg(&self.limits).arg(&pr.phase[q]).arg(&pr.sigma);
+        l.arg(&pr.state).arg(&self.limits).arg(&pr.phase[q]).arg(sig_now);
         l.arg(&pr.kappa);
         for k in 0..3 {
             l.arg(&pr.shift[k]);
+        }
+        // continuity density: the corrected sigma into the state array, and the rate
+        if pr.sig_step != 0 {
+            l.arg(&pr.sigma).arg(&pr.dsig[0]);
+        } else {
+            l.arg(&null).arg(&null);
         }
         l.arg(&tpp);
         // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same; the
@@ -905,7 +954,7 @@ impl Cuda {
                 // a lone step (profiling; the last before an output; every step of an MPI rank,
                 // whose particle count changes each time): launched directly, no graph to capture
                 let mut ev = Vec::new();
-                self.enqueue_step(self.parity, self.profile.then_some(&mut ev))?;
+                self.enqueue_step(self.parity, self.profile.then_some(&mut ev), false)?;
                 if self.profile {
                     self.stream.synchronize().map_err(|e| drv(e, "a step"))?;
                     let ms = |a: usize, b: usize| -> Duration {
@@ -932,7 +981,7 @@ impl Cuda {
                 let mut par = self.parity;
                 let mut r = Ok(());
                 for _ in 0..GRAPH_STEPS {
-                    r = r.and_then(|_| self.enqueue_step(par, None));
+                    r = r.and_then(|_| self.enqueue_step(par, None, false));
                     par ^= 1;
                 }
                 let g = self
@@ -1100,7 +1149,11 @@ impl Backend for Cuda {
             kind: "cuda".into(),
             device: self.device.clone(),
             block_size: Some(self.block),
-            kernels: Some(format!("{}; {}, {}", self.origin, self.density_kernel, self.forces_kernel)),
+            kernels: Some(if self.bufs.dsig.is_some() {
+                format!("{}; continuity density, {}", self.origin, self.forces_kernel)
+            } else {
+                format!("{}; {}, {}", self.origin, self.density_kernel, self.forces_kernel)
+            }),
         }
     }
     fn time(&self) -> f64 {
@@ -1240,12 +1293,20 @@ impl Backend for Cuda {
             acc: self.interleave(&self.bufs.acc)?,
             phase: self.phases()?,
             shift,
+            sigma: match &self.bufs.dsig {
+                Some(_) => self.field(&self.bufs.sigma, "downloading density")?,
+                None => Vec::new(),
+            },
+            dsig: match &self.bufs.dsig {
+                Some(b) => self.field(&b[0], "downloading density rates")?,
+                None => Vec::new(),
+            },
         })
     }
     fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
         let d = self.dim;
         let n = self.n as usize;
-        c.check(n, d, self.bufs.phase.is_some(), self.bufs.shift.is_some())?;
+        c.check(n, d, self.bufs.phase.is_some(), self.bufs.shift.is_some(), self.bufs.dsig.is_some())?;
         let comp = |v: &[f32], k: usize| -> Vec<f32> { (0..n).map(|i| v[i * d + k]).collect() };
         let par = self.parity;
         for k in 0..d {
@@ -1261,6 +1322,11 @@ impl Backend for Cuda {
         self.stream.memcpy_htod(&c.id, &mut self.bufs.id[par]).map_err(|e| drv(e, "restoring ids"))?;
         if let Some(b) = self.bufs.phase.as_mut() {
             self.stream.memcpy_htod(&c.phase, &mut b[par]).map_err(|e| drv(e, "restoring phases"))?;
+        }
+        if let Some(b) = self.bufs.dsig.as_mut() {
+            let s = &self.stream;
+            s.memcpy_htod(&c.sigma, &mut self.bufs.sigma).map_err(|e| drv(e, "restoring densities"))?;
+            s.memcpy_htod(&c.dsig, &mut b[0]).map_err(|e| drv(e, "restoring density rates"))?;
         }
         let st = StepState {
             t: c.t,

@@ -295,11 +295,15 @@ pub struct Checkpoint {
     pub phase: Vec<u32>,
     /// Particle-shifting displacement of the next drift; empty without shifting.
     pub shift: Vec<f32>,
+    /// `density = "continuity"`: the number density sigma and its rate from the last force pass
+    /// (both part of the state then); empty with the summation density.
+    pub sigma: Vec<f32>,
+    pub dsig: Vec<f32>,
 }
 
 impl Checkpoint {
     /// Check that this checkpoint fits a backend of `n` particles in `dim` dimensions.
-    pub fn check(&self, n: usize, dim: usize, multiphase: bool, shifting: bool) -> Result<()> {
+    pub fn check(&self, n: usize, dim: usize, multiphase: bool, shifting: bool, continuity: bool) -> Result<()> {
         if self.dim != dim || self.id.len() != n || self.pos.len() != n * dim || self.acc.len() != n * dim {
             anyhow::bail!(
                 "checkpoint holds {} particles in {}D but the scene makes {n} in {dim}D: resume with the scene the checkpoint was written for",
@@ -311,6 +315,12 @@ impl Checkpoint {
         if multiphase != has_phase || shifting != has_shift {
             anyhow::bail!(
                 "checkpoint and scene disagree on phases or particle shifting: resume with the original scene"
+            );
+        }
+        let want = if continuity { n } else { 0 };
+        if self.sigma.len() != want || self.dsig.len() != want {
+            anyhow::bail!(
+                "checkpoint and scene disagree on the density (summation or continuity): resume with the original scene"
             );
         }
         Ok(())

@@ -193,6 +193,11 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
     let scene = scene_of(a)?;
     scene.validate()?;
     solver::check_fixed_dt(&scene)?;
+    if scene.density == "continuity" {
+        bail!(
+            "density = \"continuity\" is not supported by mpi-run (its slabs exchange positions and velocities, not the evolved density): use density = \"summation\" or `sphgpu run`"
+        );
+    }
     if let Some(t) = a.common.threads {
         if t == 0 {
             bail!("--threads 0: give at least one thread");

@@ -2,7 +2,8 @@
 //!
 //! Layout (little-endian): the 8 bytes `SPHGPUCK`, a u32 format version, a u64 header length,
 //! the JSON header (scene text, scalars, array lengths, written frames), then the raw arrays
-//! id (u32), pos, vel, acc (f32), phase (u32), shift (f32).
+//! id (u32), pos, vel, acc (f32), phase (u32), shift (f32), and with the continuity density
+//! sigma and its rate (f32).
 
 use super::write_atomic;
 use crate::backend::Checkpoint;
@@ -36,6 +37,9 @@ struct Header {
     n: usize,
     nphase: usize,
     nshift: usize,
+    /// sigma and its rate (continuity density only); absent in older files.
+    #[serde(default)]
+    nsigma: usize,
 }
 
 fn push_u32(out: &mut Vec<u8>, v: &[u32]) {
@@ -57,6 +61,7 @@ pub fn write(path: &Path, c: &Checkpoint, meta: &RunMeta) -> Result<()> {
         n: c.id.len(),
         nphase: c.phase.len(),
         nshift: c.shift.len(),
+        nsigma: c.sigma.len(),
     };
     let json = serde_json::to_vec(&h)?;
     let mut out = Vec::with_capacity(json.len() + 4 * (c.id.len() * (2 + 3 * c.dim)));
@@ -70,6 +75,8 @@ pub fn write(path: &Path, c: &Checkpoint, meta: &RunMeta) -> Result<()> {
     push_f32(&mut out, &c.acc);
     push_u32(&mut out, &c.phase);
     push_f32(&mut out, &c.shift);
+    push_f32(&mut out, &c.sigma);
+    push_f32(&mut out, &c.dsig);
     write_atomic(path, &out)
 }
 
@@ -103,6 +110,8 @@ pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
     let acc = f32s(take(nd)?);
     let phase = u32s(take(h.nphase)?);
     let shift = f32s(take(h.nshift)?);
+    let sigma = f32s(take(h.nsigma)?);
+    let dsig = f32s(take(h.nsigma)?);
     let c = Checkpoint {
         dim: h.dim,
         t: h.t,
@@ -116,6 +125,8 @@ pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
         acc,
         phase,
         shift,
+        sigma,
+        dsig,
     };
     Ok((c, h.meta))
 }
