@@ -175,6 +175,10 @@ pub struct ValidateArgs {
     /// Cavity ladders: CUDA threads per block to run each rung at, comma-separated (default: --block-size).
     #[arg(long, value_delimiter = ',', value_parser = parse_block_size)]
     pub block_sizes: Vec<u32>,
+    /// Cavity ladders: density forms to run each rung with, comma-separated: summation,
+    /// continuity (default: the scene's).
+    #[arg(long, value_delimiter = ',')]
+    pub densities: Vec<String>,
     /// Droplet: Lamb periods to run (default 3.5).
     #[arg(long)]
     pub periods: Option<f64>,
@@ -909,18 +913,29 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     // every (backend, block size) configuration runs every rung: one point each in the chart
     let backends = if a.backends.is_empty() { vec![a.common.backend] } else { a.backends.clone() };
     let blocks = if a.block_sizes.is_empty() { vec![a.common.block_size] } else { a.block_sizes.clone() };
-    let mut configs: Vec<(BackendChoice, u32, String)> = Vec::new();
-    for &b in &backends {
-        if b == BackendChoice::Cpu {
-            configs.push((b, a.common.block_size, "cpu".into()));
-        } else {
-            for &bs in &blocks {
-                let tag = if blocks.len() > 1 {
-                    format!("{b:?} b{bs}").to_lowercase()
-                } else {
-                    format!("{b:?}").to_lowercase()
-                };
-                configs.push((b, bs, tag));
+    let densities: Vec<Option<&str>> =
+        if a.densities.is_empty() { vec![None] } else { a.densities.iter().map(|d| Some(d.as_str())).collect() };
+    if let Some(d) = a.densities.iter().find(|d| !["summation", "continuity"].contains(&d.as_str())) {
+        bail!("--densities: {d} is not a density form; give summation and/or continuity");
+    }
+    let mut configs: Vec<(BackendChoice, u32, Option<&str>, String)> = Vec::new();
+    for &d in &densities {
+        let suffix = match d {
+            Some(d) if densities.len() > 1 => format!(" {d}"),
+            _ => String::new(),
+        };
+        for &b in &backends {
+            if b == BackendChoice::Cpu {
+                configs.push((b, a.common.block_size, d, format!("cpu{suffix}")));
+            } else {
+                for &bs in &blocks {
+                    let tag = if blocks.len() > 1 {
+                        format!("{b:?} b{bs}").to_lowercase()
+                    } else {
+                        format!("{b:?}").to_lowercase()
+                    };
+                    configs.push((b, bs, d, format!("{tag}{suffix}")));
+                }
             }
         }
     }
@@ -933,13 +948,17 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
         label: String,
     }
     let mut rows: Vec<Rung> = Vec::new();
-    for (choice, bs, tag) in &configs {
+    for (choice, bs, density, tag) in &configs {
         for &n in &a.ladder {
             let mut sub = a.clone();
             sub.ladder.clear();
+            sub.densities.clear();
             sub.common.backend = *choice;
             sub.common.block_size = *bs;
             sub.sets.push(format!("particles.resolution={n}"));
+            if let Some(d) = density {
+                sub.sets.push(format!("density={d:?}"));
+            }
             let dir = if configs.len() > 1 {
                 base.join(format!("n{n}_{}", tag.replace(' ', "_")))
             } else {
@@ -984,7 +1003,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
         );
     }
     let labels: Vec<String> =
-        configs.iter().map(|c| if configs.len() > 1 { c.2.clone() } else { rows[0].label.clone() }).collect();
+        configs.iter().map(|c| if configs.len() > 1 { c.3.clone() } else { rows[0].label.clone() }).collect();
     let mut csv = String::from("resolution,rms_u,rms_v,wall_s,steps,configuration\n");
     for r in &rows {
         csv.push_str(&format!("{},{:.7e},{:.7e},{:.7e},{},{}\n", r.n, r.rms_u, r.rms_v, r.wall, r.steps, r.label));
@@ -1086,6 +1105,10 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
             names.join(", "),
             a.case
         );
+    }
+    let cavity_ladder = !a.ladder.is_empty() && CASES.iter().any(|c| c.name == a.case);
+    if !a.densities.is_empty() && !cavity_ladder {
+        bail!("--densities applies to a cavity case with --ladder; for one run give --set 'density=\"continuity\"'");
     }
     if a.case == "all" {
         return validate_all(&a);

@@ -212,6 +212,14 @@ const CLI_CASES: &[CliCase] = &[
         &["density = \"continuity\" with particles.shifting = 1: a shifted particle would carry its density to a place it was not summed for; use one or the other"],
     ),
     cli(
+        &["validate", "cavity-re100", "--densities", "summation,continuity", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--densities applies to a cavity case with --ladder; for one run give --set 'density=\"continuity\"'"],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--ladder", "16", "--densities", "summation,sum", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--densities: sum is not a density form; give summation and/or continuity"],
+    ),
+    cli(
         &["validate", "cavity-re100", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
         &["--resume: no checkpoint in ", " (write one with --checkpoint-every, or stop a run with Ctrl-C; give the folder with --out)"],
     ),
