@@ -59,13 +59,12 @@ extern "C" __global__ void cell_rank(const unsigned* keys, unsigned n, const uns
 }
 
 // Continuity density (density = "continuity"; null pointers otherwise): the reorder also carries
-// sigma and its rate into the new order and writes the pressure of the predicted
-// sigma* = sigma + dt dsig, which the force pass reads (no density pass).
+// sigma into the new order (the force pass corrects it there) and writes the pressure of the
+// predicted sigma* = sigma + dt dsig, which the force pass reads (no density pass).
 struct Continuity {
     const float* sg_in;
     const float* ds_in;
     float* sg_out;
-    float* ds_out;
     float* pres;
     float2* pterm;
     const StepState* st;
@@ -74,7 +73,6 @@ struct Continuity {
 __device__ __forceinline__ void continuity_reorder(const Params& P, const Continuity& C, unsigned src, unsigned dst) {
     float sg = C.sg_in[src], ds = C.ds_in[src];
     C.sg_out[dst] = sg;
-    C.ds_out[dst] = ds;
     float s = sg + (float)C.st->dt * ds;
     float p = tait(P.mass[0] * s, P.rho0[0], P.eos_b[0], P.gamma, P.p_background);
     if (P.clamp_negative) p = fmaxf(p, 0.0f);
@@ -140,8 +138,7 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
 
 // The continuity density's arrays (all null with the summation density).
 #define CONT_ARGS                                                                                         \
-    const float *sg_in, const float *ds_in, float *sg_out, float *ds_out, float *pres, float2 *pterm, \
-        const StepState *st
+    const float *sg_in, const float *ds_in, float *sg_out, float *pres, float2 *pterm, const StepState *st
 
 // The component pointers of a reorder's arguments as arrays (the _2d/_3d entry points).
 #define REORDER_ARRAYS                                    \
@@ -149,7 +146,7 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
     float* xo[3] = {xo0, xo1, xo2};                       \
     const float* vi[3] = {vi0, vi1, vi2};                 \
     float* vo[3] = {vo0, vo1, vo2};                       \
-    Continuity C = {sg_in, ds_in, sg_out, ds_out, pres, pterm, st};
+    Continuity C = {sg_in, ds_in, sg_out, pres, pterm, st};
 
 #define CRO_ARGS                                                                                                   \
     const Params P, const unsigned *keys, const unsigned *offsets, const unsigned *bucket, const float *xi0,       \

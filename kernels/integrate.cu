@@ -19,7 +19,8 @@ __device__ void kick_drift(const Params& P, float* const* xs, float* const* vs, 
         for (int k = 0; k < D; ++k) {
             float v = vs[k][i] + 0.5f * dt * as[k][i];
             float xk = xs[k][i] + dt * v;
-            if (shift[0]) xk += shift[k][i];  // particle shifting (computed by the last forces pass)
+            // particle shifting (computed by the last forces pass; a zero-length step moves nothing)
+            if (shift[0] && dt > 0.0f) xk += shift[k][i];
             if (P.periodic & (1u << k)) {
                 float l = P.box_hi[k] - P.box_lo[k];
                 if (xk < P.box_lo[k]) xk += l;

@@ -328,7 +328,18 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         for (int k = 0; k < D; ++k) grad_cw[k] = group_sum(grad_cw[k], tpp);
     }
     float u2 = 0.0f, a2 = 0.0f;
-    if (active && lane == 0) {
+    // a zero-length step (the steps of a graph left after the output time is reached) changes
+    // nothing: the stored a, v, shift and density state stay; the maxima are those of the last
+    // real step, so the next step is the same (the initial evaluation, step 0, writes)
+    bool noop = st->dt == 0.0 && st->steps > 0;
+    if (active && lane == 0 && noop) {
+#pragma unroll
+        for (int k = 0; k < D; ++k) {
+            float a = acc[k][i];
+            u2 += vi[k] * vi[k];
+            a2 += a * a;
+        }
+    } else if (active && lane == 0) {
         unsigned pi = phase_of(phase, i);
         float inv_m = 1.0f / P.mass[pi];
         float dt = (float)st->dt;

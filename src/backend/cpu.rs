@@ -12,7 +12,7 @@
 
 use super::{Backend, BackendInfo, Counters, Diagnostics, NeighbourExtreme, Snapshot, Stepping};
 use crate::params::Params;
-use crate::physics::{eos, kernel};
+use crate::physics::kernel;
 use crate::setup::ParticleSet;
 use anyhow::{bail, Result};
 use rayon::prelude::*;
@@ -225,18 +225,6 @@ fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32) -> (i32, i32) {
     let hi = floor_i32((x0 + hw - p.box_lo[0]) * p.inv_cell[0]);
     let mx = p.cell_div_x as i32;
     (lo.max(c0 - mx), hi.min(c0 + mx))
-}
-
-/// Pressure and the force loop's (p / sigma^2, 1 / sigma^2) of a particle of phase `ph` at
-/// number density `sigma`.
-#[inline(always)]
-fn pressure_terms(p: &Params, ph: usize, sigma: f32) -> (f32, [f32; 2]) {
-    let mut pr = eos::pressure(p.mass[ph] * sigma, p.rho0[ph], p.eos_b[ph], p.gamma, p.p_background);
-    if p.clamp_negative != 0 {
-        pr = pr.max(0.0); // free surface: no tension
-    }
-    let is2 = 1.0 / (sigma * sigma);
-    (pr, [pr * is2, is2])
 }
 
 /// Harmonic mean 2 a b / (a + b) of two viscosities (Hu & Adams; physics_notes (b)).
@@ -533,7 +521,7 @@ impl<const D: usize> Cpu<D> {
                 let mut sum = 0.0f32;
                 view.visit(i, |_, _, r2, _| sum += kernel::w(r2, inv_h, p.w_norm));
                 *s = sum;
-                (*pr, *pt) = pressure_terms(p, Params::phase_of(phase, i), sum);
+                (*pr, *pt) = super::pressure_terms(p, Params::phase_of(phase, i), sum);
             },
         );
         self.counters.density += t0.elapsed();
@@ -547,7 +535,7 @@ impl<const D: usize> Cpu<D> {
         let p = &self.p;
         let (sigma, dsig) = (&self.sigma, &self.dsig);
         (&mut self.pres, &mut self.pterm).into_par_iter().enumerate().with_min_len(4096).for_each(|(i, (pr, pt))| {
-            (*pr, *pt) = pressure_terms(p, 0, sigma[i] + dt * dsig[i]);
+            (*pr, *pt) = super::pressure_terms(p, 0, sigma[i] + dt * dsig[i]);
         });
         self.counters.density += t0.elapsed();
     }
@@ -964,7 +952,12 @@ impl<const D: usize> Backend for Cpu<D> {
         s.pos = bytemuck::cast_slice(&self.x).to_vec();
         s.vel = bytemuck::cast_slice(&self.v).to_vec();
         s.rho = (0..n).map(|i| self.sigma[i] * self.p.mass[Params::phase_of(&self.phase, i)]).collect();
-        s.p = self.pres.clone();
+        // the continuity density's pres is the predictor's (p of sigma*): report p of sigma
+        s.p = if self.dsig.is_empty() {
+            self.pres.clone()
+        } else {
+            self.sigma.iter().map(|&sg| super::pressure_terms(&self.p, 0, sg).0).collect()
+        };
         s.phase = if self.phase.is_empty() { vec![0; n] } else { self.phase.clone() };
         Ok(s)
     }
@@ -1038,6 +1031,7 @@ impl<const D: usize> Backend for Cpu<D> {
     /// In place: the kept particles are compacted in their order, the others written as records.
     fn slab_split(&mut self, cut: &super::slab::SlabCut, bounds: &[f64]) -> Result<super::slab::SlabOut> {
         use super::slab::{classify, put_record, KEEP, TO_LEFT, TO_RIGHT};
+        super::slab::check_density(&self.p)?;
         super::slab::check_cut(cut, bounds, D)?;
         let (axis, n) = (cut.axis as usize, self.x.len());
         // the scene's, not the arrays' (empty in every scene while the backend holds no particle)

@@ -342,10 +342,10 @@ struct Buffers {
     /// Particle-shifting displacement (shifting only).
     shift: Option<[CudaSlice<f32>; 3]>,
     /// `density = "continuity"` only: sigma^n in the step's new order (the reorder's copy;
-    /// `sigma` holds the state, sigma^{n+1} after the force pass) and d sigma/dt, state [0] and
-    /// the reorder's copy [1].
+    /// `sigma` holds the state, sigma^{n+1} after the force pass) and d sigma/dt of the last
+    /// force pass (the predictor's, read by the reorder at the old index).
     sig_step: Option<CudaSlice<f32>>,
-    dsig: Option<[CudaSlice<f32>; 2]>,
+    dsig: Option<CudaSlice<f32>>,
     /// Counting sort: cell hash per particle, its slot in the cell (then the sorted hashes),
     /// bucketed indices, the stable permutation, per-cell counts and per-tile sums.
     keys: CudaSlice<u32>,
@@ -378,7 +378,7 @@ struct Ptrs {
     shift: [u64; 3],
     /// 0 (null) with the summation density.
     sig_step: u64,
-    dsig: [u64; 2],
+    dsig: u64,
     keys: u64,
     slots: u64,
     bucket: u64,
@@ -465,7 +465,7 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
         words += n * d; // shifting displacement
     }
     if p.density_form != 0 {
-        words += 3 * n; // continuity: the step's copy of sigma, d sigma/dt (two buffers)
+        words += 2 * n; // continuity: the step's copy of sigma, d sigma/dt
     }
     words += 2 * ncells + ncells.div_ceil(CELL_TILE as u64); // counts, offsets, tile sums
     let bytes = 4 * words + 1024; // + step state, diagnostics
@@ -482,7 +482,9 @@ fn fname(base: &str, dim: usize) -> String {
 /// Experiment switch SPHGPU_BODY=full: the full bodies whatever the scene (docs/performance.md).
 pub fn body_kernels(p: &Params) -> (String, String) {
     let d = p.dim as usize;
-    let full = std::env::var("SPHGPU_BODY").is_ok_and(|v| v == "full");
+    // the continuity density is summed by the plain bodies only (the scene check keeps it to
+    // one phase without shifting), so the experiment switch does not apply to it
+    let full = p.density_form == 0 && std::env::var("SPHGPU_BODY").is_ok_and(|v| v == "full");
     let plain = !full && p.nphase <= 1 && p.st_coef <= 0.0 && p.shift_a <= 0.0;
     let bx = if !full && p.periodic == 0 { "_box" } else { "" };
     let density = fname(&format!("density{bx}"), d);
@@ -548,11 +550,7 @@ fn alloc_buffers(
         },
         shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
         sig_step: if params.density_form != 0 { Some(a(n, "number density (step copy)")?) } else { None },
-        dsig: if params.density_form != 0 {
-            Some([a(n, "density rate")?, a(n, "density rate (step copy)")?])
-        } else {
-            None
-        },
+        dsig: if params.density_form != 0 { Some(a(n, "density rate")?) } else { None },
         keys: au(n, "sort keys")?,
         slots: au(n, "sort slots")?,
         bucket: au(n, "sort buckets")?,
@@ -586,7 +584,7 @@ fn ptrs_of(bufs: &Buffers, stream: &Arc<CudaStream>, dim: usize) -> Ptrs {
         depth: bufs.depth.as_ref().map_or(0, |b| ptr(b, s)),
         shift: bufs.shift.as_ref().map_or([0; 3], p3),
         sig_step: bufs.sig_step.as_ref().map_or(0, |b| ptr(b, s)),
-        dsig: bufs.dsig.as_ref().map_or([0, 0], |b| [ptr(&b[0], s), ptr(&b[1], s)]),
+        dsig: bufs.dsig.as_ref().map_or(0, |b| ptr(b, s)),
         keys: ptr(&bufs.keys, s),
         slots: ptr(&bufs.slots, s),
         bucket: ptr(&bufs.bucket, s),
@@ -854,9 +852,9 @@ impl Cuda {
         let continuity = pr.sig_step != 0 && !initial;
         let null = 0u64;
         if continuity {
-            l.arg(&pr.sigma).arg(&pr.dsig[0]).arg(&pr.sig_step).arg(&pr.dsig[1]).arg(&pr.pres).arg(&pr.pterm);
+            l.arg(&pr.sigma).arg(&pr.dsig).arg(&pr.sig_step).arg(&pr.pres).arg(&pr.pterm);
         } else {
-            for _ in 0..6 {
+            for _ in 0..5 {
                 l.arg(&null);
             }
         }
@@ -931,7 +929,7 @@ impl Cuda {
         }
         // continuity density: the corrected sigma into the state array, and the rate
         if pr.sig_step != 0 {
-            l.arg(&pr.sigma).arg(&pr.dsig[0]);
+            l.arg(&pr.sigma).arg(&pr.dsig);
         } else {
             l.arg(&null).arg(&null);
         }
@@ -1203,7 +1201,11 @@ impl Backend for Cuda {
         let st = self.read_state()?;
         let phase = self.phases()?;
         let sigma = self.field(&self.bufs.sigma, "downloading density")?;
-        let p = self.field(&self.bufs.pres, "downloading pressure")?;
+        // the continuity density's pres is the predictor's (p of sigma*): report p of sigma
+        let p = match &self.bufs.dsig {
+            None => self.field(&self.bufs.pres, "downloading pressure")?,
+            Some(_) => sigma.iter().map(|&sg| super::pressure_terms(&self.p, 0, sg).0).collect(),
+        };
         Ok(Snapshot {
             dim: self.dim,
             time: st.t,
@@ -1298,7 +1300,7 @@ impl Backend for Cuda {
                 None => Vec::new(),
             },
             dsig: match &self.bufs.dsig {
-                Some(b) => self.field(&b[0], "downloading density rates")?,
+                Some(b) => self.field(b, "downloading density rates")?,
                 None => Vec::new(),
             },
         })
@@ -1326,7 +1328,7 @@ impl Backend for Cuda {
         if let Some(b) = self.bufs.dsig.as_mut() {
             let s = &self.stream;
             s.memcpy_htod(&c.sigma, &mut self.bufs.sigma).map_err(|e| drv(e, "restoring densities"))?;
-            s.memcpy_htod(&c.dsig, &mut b[0]).map_err(|e| drv(e, "restoring density rates"))?;
+            s.memcpy_htod(&c.dsig, b).map_err(|e| drv(e, "restoring density rates"))?;
         }
         let st = StepState {
             t: c.t,
@@ -1355,6 +1357,7 @@ impl Backend for Cuda {
     fn slab_split(&mut self, cut: &SlabCut, bounds: &[f64]) -> Result<SlabOut> {
         let (n, d) = (self.n, self.dim);
         slab::check_cut(cut, bounds, d)?;
+        slab::check_density(&self.p)?;
         // the raw copies below do not make the context current themselves
         self.ctx.bind_to_thread().map_err(|e| drv(e, "binding the context"))?;
         let rl = slab::record_len(d, self.bufs.shift.is_some());

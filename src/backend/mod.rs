@@ -327,6 +327,18 @@ impl Checkpoint {
     }
 }
 
+/// Pressure and the force loop's (p / sigma^2, 1 / sigma^2) of a particle of phase `ph` at
+/// number density `sigma` (both backends' host code; kernels/common.cuh `tait` on the device).
+#[inline(always)]
+pub(crate) fn pressure_terms(p: &Params, ph: usize, sigma: f32) -> (f32, [f32; 2]) {
+    let mut pr = crate::physics::eos::pressure(p.mass[ph] * sigma, p.rho0[ph], p.eos_b[ph], p.gamma, p.p_background);
+    if p.clamp_negative != 0 {
+        pr = pr.max(0.0); // free surface: no tension
+    }
+    let is2 = 1.0 / (sigma * sigma);
+    (pr, [pr * is2, is2])
+}
+
 /// Which backend the user asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]

@@ -188,6 +188,16 @@ pub fn append_via_checkpoint<B: Backend + ?Sized>(
     be.reload(&c)
 }
 
+/// The slab records carry positions, velocities and accelerations, not an evolved density.
+pub fn check_density(p: &crate::params::Params) -> Result<()> {
+    if p.density_form != 0 {
+        anyhow::bail!(
+            "the slab exchange does not carry the continuity density: use density = \"summation\" with mpi-run"
+        );
+    }
+    Ok(())
+}
+
 /// Reject a cut that does not fit the scene: its axis beyond the dimension, or a bound count
 /// other than the bounds given.
 pub fn check_cut(cut: &SlabCut, bounds: &[f64], dim: usize) -> Result<()> {
