@@ -127,6 +127,11 @@ fn device_memory_is_80_bytes_a_particle_plus_8_a_cell_in_2d() {
     assert_eq!(cells, 2048 * 1024 + 1);
     assert_eq!(bytes, 80 * 2048 * 2048 + 8 * cells + 4 * cells.div_ceil(4096) + 1024);
     assert_eq!(per, 85);
+    // the continuity density: the step's copy of sigma and its rate, 8 bytes a particle more
+    let sc = scene.with_overrides(&["density=\"continuity\"".into()]).unwrap();
+    let pc = sphgpu::setup::params(&sc, 2048 * 2048).unwrap();
+    let (bc, _) = sphgpu::backend::cuda::device_bytes(&pc, 2048 * 2048, 2);
+    assert_eq!(bc - bytes, 8 * 2048 * 2048);
 }
 
 #[test]
