@@ -23,7 +23,13 @@ struct Params {
     float clip_pad_x;    // padding of a row's x clipping (m)
     unsigned st_at_interface;  // surface tension: curvature carried to the interface (1) or not (0)
     unsigned density_form;     // 0: summation; 1: continuity (sigma evolved by its rate)
+    unsigned density_resum;    // continuity: summation on steps (number from 1) divisible by this; 0 never
 };
+
+// Continuity density: is the step being taken (st->steps + 1, counted from 1) a re-summation?
+__device__ __forceinline__ bool resum_step(const Params& P, unsigned long long steps) {
+    return P.density_resum != 0u && (steps + 1ull) % P.density_resum == 0ull;
+}
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
 struct StepState {

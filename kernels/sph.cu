@@ -17,7 +17,10 @@ __device__ __forceinline__ unsigned phase_of(const unsigned* __restrict__ phase,
 template <int D, bool PER>
 __device__ void density(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                         float* __restrict__ sigma, float* __restrict__ pres, float2* __restrict__ pterm,
-                        const unsigned* __restrict__ phase, unsigned tpp) {
+                        const unsigned* __restrict__ phase, const StepState* st, unsigned tpp) {
+    // the continuity density sums only in the initial evaluation and on its re-summation steps
+    // (a uniform exit: the whole grid leaves)
+    if (P.density_form != 0u && !(st->steps == 0ull && st->dt == 0.0) && !resum_step(P, st->steps)) return;
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float sum = 0.0f;
@@ -45,13 +48,13 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
 #define DENSITY_ARGS                                                                                               \
     const Params P, const float *__restrict__ x0, const float *__restrict__ x1, const float *__restrict__ x2,      \
         const unsigned *__restrict__ cell_start, float *__restrict__ sigma, float *__restrict__ pres,             \
-        float2 *__restrict__ pterm, const unsigned *__restrict__ phase, unsigned tpp
+        float2 *__restrict__ pterm, const unsigned *__restrict__ phase, const StepState *st, unsigned tpp
 
 // density_*: any scene; density_box_*: no periodic axis (the seam handling compiled out)
 #define DENSITY_ENTRY(DIM, PER)                                         \
     {                                                                   \
         const float* x[3] = {x0, x1, x2};                               \
-        density<DIM, PER>(P, x, cell_start, sigma, pres, pterm, phase, tpp); \
+        density<DIM, PER>(P, x, cell_start, sigma, pres, pterm, phase, st, tpp); \
     }
 extern "C" __global__ void density_2d(DENSITY_ARGS) DENSITY_ENTRY(2, true)
 extern "C" __global__ void density_3d(DENSITY_ARGS) DENSITY_ENTRY(3, true)
@@ -346,7 +349,8 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         if (cont) {
             // the corrector sigma^{n+1} = sigma^n + dt rate (the reorder's copy of sigma^n is
             // `sigma`; the state array sig_out is not read by this pass)
-            sig_out[i] = sigma[i] + dt * rate;
+            // (on a re-summation step `sigma` already is the summation at the new positions)
+            sig_out[i] = resum_step(P, st->steps) ? sigma[i] : sigma[i] + dt * rate;
             dsig_out[i] = rate;
         }
         if (shifting) {

@@ -95,6 +95,9 @@ pub struct Params {
     /// Density: 0 = summation (sigma_i = sum_j W_ij every step), 1 = continuity (sigma_i
     /// evolved by d sigma_i/dt = sum_j v_ij . grad W_ij from the force pass).
     pub density_form: u32,
+    /// Continuity density: the summation replaces the predictor and corrector on every step
+    /// whose number (counted from 1) is a multiple of this; 0 = never.
+    pub density_resum: u32,
 }
 
 impl Params {

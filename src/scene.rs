@@ -53,6 +53,11 @@ pub struct Scene {
     /// neighbour pass instead of two; single-phase scenes only).
     #[serde(default = "default_density")]
     pub density: String,
+    /// With the continuity density: every this many steps sigma is summed again from the
+    /// positions (the summation pass runs that step), so its time-integration error cannot
+    /// accumulate where particles stagnate, as in a cavity's corners; 0 = never.
+    #[serde(default = "default_density_resum")]
+    pub density_resum: u32,
     /// Body acceleration (m/s^2), one entry per axis (default: zero, and the gravity term is skipped).
     #[serde(default)]
     pub gravity: Vec<f64>,
@@ -123,6 +128,10 @@ impl Default for SurfaceTension {
 
 fn default_curvature() -> String {
     "particle".into()
+}
+
+fn default_density_resum() -> u32 {
+    32
 }
 
 fn default_density() -> String {

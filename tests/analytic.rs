@@ -47,9 +47,10 @@ per_backend!(hydrostatic_tank, |opts| {
     assert!(r.details[2].1 < 1e-3, "residual speed {:.3e} sqrt(gH)", r.details[2].1);
 });
 
-// `density = "continuity"`: the wall-bounded analytic cases keep their bounds (measured on the
-// CPU: Poiseuille steady L2 3.95e-3 as with the summation; hydrostatic gradient error 5.05e-3
-// against the summation's 3.41e-3, the ghosts' hydrostatic correction unchanged).
+// `density = "continuity"` (re-summed every 32 steps, the default): the wall-bounded analytic
+// cases keep their bounds (measured on the CPU: Poiseuille steady L2 3.96e-3 as with the
+// summation; hydrostatic gradient error 6.0e-3 against the summation's 3.41e-3, the ghosts'
+// hydrostatic correction unchanged).
 per_backend!(poiseuille_and_hydrostatic_with_the_continuity_density, |opts| {
     let sets = ["density=\"continuity\"".to_string()];
     let o = RunOptions { out_dir: None, backend: opts, quiet: true, ..Default::default() };

@@ -20,7 +20,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     (
         "unknown_key.toml",
         "tests/bad/unknown_key.toml: line 5, column 1: unknown field `foo`, expected one of `version`, `name`, \
-         `dim`, `domain`, `particles`, `phase`, `fill`, `eos`, `viscous_term`, `density`, `gravity`, `surface_tension`, `initial_velocity`, `time`, `output` (remove it or fix its spelling",
+         `dim`, `domain`, `particles`, `phase`, `fill`, `eos`, `viscous_term`, `density`, `density_resum`, `gravity`, `surface_tension`, `initial_velocity`, `time`, `output` (remove it or fix its spelling",
     ),
     (
         "unknown_key_nested.toml",

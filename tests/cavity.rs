@@ -47,13 +47,15 @@ per_backend!(re100_matches_ghia, |opts| {
     assert!(d.t >= 9.999, "stopped early at t = {}", d.t);
 });
 
-// `density = "continuity"` (sigma evolved by its rate in the force pass, no density pass): the
-// same case against the same Ghia bound, and the evolved density stays the summation density of
-// the same positions. Measured on the CPU backend: RMS 0.0054 (u) and 0.0057 (v), against 0.0045
-// and 0.0047 with the summation. Against the summation of the same positions after 2000 steps:
-// mean gap 5.1e-4 of rho0 (bound 2e-3), largest 9.5e-2 (bound 0.2), at the particle in the
-// lid's downstream corner (x, y = 1, 1), where the no-slip corner makes the flow singular; the
-// next largest, 1-2%, also sit at the walls.
+// `density = "continuity"` (sigma evolved by its rate in the force pass, no density pass; summed
+// again every `density_resum` = 32 steps, the default): the same case against the same Ghia
+// bound, and the evolved density stays the summation density of the same positions. Measured on
+// the CPU backend: RMS 0.0053 (u) and 0.0041 (v), against 0.0045 and 0.0047 with the summation.
+// Against the summation of the same positions after 2000 steps (16 after a re-summation): mean
+// gap 7.5e-6 of rho0 (bound 5e-5), largest 7.1e-4 (bound 5e-3). Without the re-summation
+// (`density_resum = 0`) the gaps were 5.1e-4 and 9.5e-2, the largest at the particle in the
+// lid's downstream corner (x, y = 1, 1), where particles stagnate; at 512^2 that corner reached
+// +20% density by 1.4 L/U (H100, docs/validation.md).
 per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
     let scene = Scene::default_cavity().with_overrides(&["density=\"continuity\"".into()]).unwrap();
     let run = cavity::run_case(
@@ -73,7 +75,8 @@ per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
     assert!(d.t >= 9.999, "stopped early at t = {}", d.t);
     assert!(d.max_density_dev < 0.06, "max density deviation {}", d.max_density_dev);
     // the continuity density against the summation of the same positions (a fresh CPU
-    // backend's initial evaluation) after 2000 steps (t = 1.4 L/U, the vortex spun up)
+    // backend's initial evaluation) after 2000 steps (t = 1.4 L/U, the vortex spun up; the last
+    // re-summation was step 1984)
     let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
     assert_eq!(be.advance(f64::INFINITY, 2000).unwrap(), 2000);
     let s = be.snapshot().unwrap().by_id();
@@ -86,6 +89,6 @@ per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
     let gap = s.rho.iter().zip(&sum.rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     let mean = s.rho.iter().zip(&sum.rho).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / s.len() as f64;
     eprintln!("continuity vs summation density at t = {:.3}: max gap {gap:.3e}, mean {mean:.3e} (rho0 = 1)", s.time);
-    assert!(mean < 2e-3, "mean gap to the summation density {mean:.3e}");
-    assert!(gap < 0.2, "largest gap to the summation density {gap:.3e}");
+    assert!(mean < 5e-5, "mean gap to the summation density {mean:.3e}");
+    assert!(gap < 5e-3, "largest gap to the summation density {gap:.3e}");
 });

@@ -421,12 +421,18 @@ impl<const D: usize> Cpu<D> {
     fn evaluate(&mut self, dt: f32) {
         self.sort();
         self.cell_ranges();
-        if self.p.density_form != 0 {
+        if self.p.density_form != 0 && !self.resum_due() {
             self.predicted_pressure(dt);
         } else {
             self.density();
         }
         self.interactions();
+    }
+
+    /// Continuity density: is the step being taken (number self.step + 1) a re-summation?
+    fn resum_due(&self) -> bool {
+        let k = self.p.density_resum as u64;
+        self.p.density_form != 0 && k > 0 && (self.step + 1) % k == 0
     }
 
     /// The surface-tension stages (when on) and the force pass.
@@ -860,7 +866,14 @@ impl<const D: usize> Cpu<D> {
             }
         });
         if !self.dsig.is_empty() {
-            self.sigma.par_iter_mut().zip(self.dsig_new.par_iter()).with_min_len(4096).for_each(|(s, d)| *s += dt * d);
+            // a re-summation step's sigma already is the summation at the new positions
+            if !self.resum_due() {
+                self.sigma
+                    .par_iter_mut()
+                    .zip(self.dsig_new.par_iter())
+                    .with_min_len(4096)
+                    .for_each(|(s, d)| *s += dt * d);
+            }
             std::mem::swap(&mut self.dsig, &mut self.dsig_new);
         }
         self.counters.integrate += t0.elapsed();

@@ -872,14 +872,16 @@ impl Cuda {
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
         // sigma^n of this step in the new order
         let sig_now = if pr.sig_step != 0 { &pr.sig_step } else { &pr.sigma };
-        if !continuity {
+        if !continuity || self.p.density_resum > 0 {
+            // with the continuity density the kernel sums on its re-summation steps only
+            // (decided on the device from the step count; the others leave at once)
             let f = self.f(&self.density_kernel);
             let mut l = s.launch_builder(f);
             l.arg(&self.p);
             for k in 0..3 {
                 l.arg(&pr.pos[q][k]);
             }
-            l.arg(&pr.cell_start).arg(sig_now).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&tpp);
+            l.arg(&pr.cell_start).arg(sig_now).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&pr.state).arg(&tpp);
             // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
             unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
         }
