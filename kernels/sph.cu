@@ -18,9 +18,12 @@ template <int D, bool PER>
 __device__ void density(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                         float* __restrict__ sigma, float* __restrict__ pres, float2* __restrict__ pterm,
                         const unsigned* __restrict__ phase, const StepState* st, unsigned tpp) {
-    // the continuity density sums only in the initial evaluation and on its re-summation steps
-    // (a uniform exit: the whole grid leaves)
-    if (P.density_form != 0u && !(st->steps == 0ull && st->dt == 0.0) && !resum_step(P, st->steps)) return;
+    // the continuity density sums only in the initial evaluation and on its re-summation steps,
+    // and a zero-length step (nothing moved; the force pass writes nothing) sums nothing (a
+    // uniform exit: the whole grid leaves)
+    bool initial = st->steps == 0ull && st->dt == 0.0;
+    if (st->dt == 0.0 && !initial) return;
+    if (P.density_form != 0u && !initial && !resum_step(P, st->steps)) return;
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float sum = 0.0f;

@@ -67,11 +67,13 @@ fn cpu_and_cuda_agree_after_1_10_1000_steps() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
-/// `density = "continuity"` (the reorder carries sigma and its rate and writes the predicted
-/// pressure, the force pass sums the rate, no density pass): the bounds of the summation above
-/// with one thread per particle, and the default thread groups after one step; the option must
-/// move the GPU's densities as it moves the CPU's (5.1e-6 rel L2 after 10 steps on the CPU),
-/// within 25%.
+/// `density = "continuity"` (the reorder carries sigma and writes the predicted pressure, the
+/// force pass sums the rate; the density pass only on every `density_resum`-th step): the bounds
+/// of the summation above with one thread per particle, and the default thread groups after one
+/// step; the option must move the GPU's densities as it moves the CPU's (5.1e-6 rel L2 after 10
+/// steps on the CPU), within 25%. With `density_resum = 8`, after 7, 8 and 9 steps the densities
+/// must agree to 1e-7: a re-summation one step off on either side would differ by the ~1e-6 that
+/// separates the two forms after a few steps.
 #[test]
 fn cpu_and_cuda_agree_with_the_continuity_density() {
     if common::backend(BackendChoice::Cuda).is_none() {
@@ -103,6 +105,15 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     eprintln!("continuity parity (auto tpp) after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     if dv > 1e-4 || dr > 1e-6 {
         failures.push(format!("auto tpp: velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)"));
+    }
+    let r8 = scene.with_overrides(&["density_resum=8".into()]).unwrap();
+    let (c8, g8) = (run(BackendChoice::Cpu, &r8, &[7, 8, 9], None), run(BackendChoice::Cuda, &r8, &[7, 8, 9], Some(1)));
+    for (k, s) in [7, 8, 9].iter().enumerate() {
+        let dr = rel_l2(&c8[k].rho, &g8[k].rho);
+        eprintln!("continuity parity, re-summed every 8, after {s} steps: rel L2 density {dr:.3e}");
+        if dr > 1e-7 {
+            failures.push(format!("re-summed every 8, after {s} steps: density {dr:.3e} (bound 1e-7)"));
+        }
     }
     let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].rho, &c[1].rho), rel_l2(&gs[0].rho, &g[1].rho));
     eprintln!("continuity vs summation after 10 steps: density moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");

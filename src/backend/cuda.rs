@@ -866,8 +866,8 @@ impl Cuda {
         let smem = if self.paper_cell_ranges { 4 * (b + 1) } else { 0 };
         unsafe { l.launch(self.cfg(grid, b, smem)) }.map_err(|e| drv(e, "cell_ranges_reorder"))?;
         mark(&mut events)?;
-        // 4. density + EOS (tpp threads per particle); the continuity density has none but the
-        // initial one, written to the step copy that the force pass reads
+        // 4. density + EOS (tpp threads per particle); the continuity density sums only in the
+        // initial evaluation and on its re-summation steps, into the step copy the force pass reads
         let tpp = self.tpp;
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
         // sigma^n of this step in the new order
