@@ -26,10 +26,6 @@ struct Params {
     unsigned density_resum;    // continuity: summation on steps (number from 1) divisible by this; 0 never
 };
 
-// Continuity density: is the step being taken (st->steps + 1, counted from 1) a re-summation?
-__device__ __forceinline__ bool resum_step(const Params& P, unsigned long long steps) {
-    return P.density_resum != 0u && (steps + 1ull) % P.density_resum == 0ull;
-}
 
 // Time-stepping state kept on the device so that a step needs no host round trip.
 struct StepState {
@@ -46,6 +42,18 @@ struct StepState {
     unsigned blocks_done;
     unsigned pad;
 };
+
+// The initial evaluation (t = 0, before the first step): dt = 0 and no step counted yet.
+__device__ __forceinline__ bool initial_step(const StepState* st) { return st->steps == 0ull && st->dt == 0.0; }
+
+// A zero-length step (a graph's steps left after the output time is reached): nothing moves and
+// the kernels write no state.
+__device__ __forceinline__ bool zero_step(const StepState* st) { return st->dt == 0.0 && st->steps > 0ull; }
+
+// Continuity density: is the step being taken (st->steps + 1, counted from 1) a re-summation?
+__device__ __forceinline__ bool resum_step(const Params& P, unsigned long long steps) {
+    return P.density_resum != 0u && (steps + 1ull) % P.density_resum == 0ull;
+}
 
 // The watchdog's reductions (kernels/diag.cu); mirrors DiagOut in src/backend/cuda.rs.
 struct DiagOut {
@@ -105,6 +113,20 @@ __device__ __forceinline__ float tait(float rho, float rho0, float b, float gamm
     else pw = powf(r, gamma);
     return b * (pw - 1.0f) + pb;
 }
+
+// Pressure of particle i of phase ph at number density s (max(p, 0) with eos.clamp_negative),
+// and the force loop's (p / s^2, 1 / s^2); backend::pressure_terms on the host.
+__device__ __forceinline__ void write_pressure(const Params& P, unsigned ph, float s, unsigned i,
+                                               float* __restrict__ pres, float2* __restrict__ pterm) {
+    float p = tait(P.mass[ph] * s, P.rho0[ph], P.eos_b[ph], P.gamma, P.p_background);
+    if (P.clamp_negative) p = fmaxf(p, 0.0f);  // free surface: no tension
+    float is2 = 1.0f / (s * s);
+    pres[i] = p;
+    pterm[i] = make_float2(p * is2, is2);
+}
+
+// Does the image mask s mirror axis k (through its low or its high wall)?
+__device__ __forceinline__ bool mirrors_axis(unsigned s, int k) { return (s & (3u << (2 * k))) != 0u; }
 
 
 template <int D>

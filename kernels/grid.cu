@@ -73,12 +73,7 @@ struct Continuity {
 __device__ __forceinline__ void continuity_reorder(const Params& P, const Continuity& C, unsigned src, unsigned dst) {
     float sg = C.sg_in[src], ds = C.ds_in[src];
     C.sg_out[dst] = sg;
-    float s = sg + (float)C.st->dt * ds;
-    float p = tait(P.mass[0] * s, P.rho0[0], P.eos_b[0], P.gamma, P.p_background);
-    if (P.clamp_negative) p = fmaxf(p, 0.0f);
-    float is2 = 1.0f / (s * s);
-    C.pres[dst] = p;
-    C.pterm[dst] = make_float2(p * is2, is2);
+    write_pressure(P, 0u, sg + (float)C.st->dt * ds, dst, C.pres, C.pterm);
 }
 
 // The paper's cell-range kernel, with CSR offsets: each thread stages its sorted hash in shared

@@ -21,9 +21,8 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
     // the continuity density sums only in the initial evaluation and on its re-summation steps,
     // and a zero-length step (nothing moved; the force pass writes nothing) sums nothing (a
     // uniform exit: the whole grid leaves)
-    bool initial = st->steps == 0ull && st->dt == 0.0;
-    if (st->dt == 0.0 && !initial) return;
-    if (P.density_form != 0u && !initial && !resum_step(P, st->steps)) return;
+    if (zero_step(st)) return;
+    if (P.density_form != 0u && !initial_step(st) && !resum_step(P, st->steps)) return;
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float sum = 0.0f;
@@ -38,13 +37,8 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
     }
     sum = group_sum(sum, tpp);
     if (i < P.n && lane == 0) {
-        unsigned ph = phase_of(phase, i);
-        float p = tait(P.mass[ph] * sum, P.rho0[ph], P.eos_b[ph], P.gamma, P.p_background);
-        if (P.clamp_negative) p = fmaxf(p, 0.0f);  // free surface: no tension
-        float is2 = 1.0f / (sum * sum);
         sigma[i] = sum;
-        pres[i] = p;
-        pterm[i] = make_float2(p * is2, is2);  // (p / sigma^2, 1 / sigma^2) for the force loop
+        write_pressure(P, phase_of(phase, i), sum, i, pres, pterm);
     }
 }
 
@@ -154,7 +148,7 @@ __device__ void curvature(const Params& P, const float* const* x, const unsigned
                 if (!unit_normal<D>(gj, eps2, nj)) return;
 #pragma unroll
                 for (int k = 0; k < D; ++k)
-                    if (s & (3u << (2 * k))) nj[k] = -nj[k];  // mirrored normal of a ghost image
+                    if (mirrors_axis(s, k)) nj[k] = -nj[k];  // mirrored normal of a ghost image
                 float phi = __ldg(&phase[j]) == pi ? 1.0f : -1.0f;
                 float fv = kernel_f(r2, inv_h, P.gfac) * sqrtf(__ldg(&pterm[j]).y);
                 float dot = 0.0f;
@@ -269,7 +263,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                 float gd = 0.0f;
 #pragma unroll
                 for (int k = 0; k < D; ++k)  // mirrored (wall-normal) axes only
-                    if (s & (3u << (2 * k))) gd += P.gravity[k] * (xi[k] - r[k] - __ldg(&x[k][j]));
+                    if (mirrors_axis(s, k)) gd += P.gravity[k] * (xi[k] - r[k] - __ldg(&x[k][j]));
                 float rho_gj = P.mass[ph_j] * rsqrtf(tj.y);
                 pj += rho_gj * gd * tj.y;
             }
@@ -290,7 +284,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
 #pragma unroll
             for (int k = 0; k < D; ++k) {
                 float vj = __ldg(&v[k][j]);
-                if (cont) vr_m += (vi[k] - ((s & (3u << (2 * k))) ? -vj : vj)) * r[k];
+                if (cont) vr_m += (vi[k] - (mirrors_axis(s, k) ? -vj : vj)) * r[k];
                 if (s) vj = twice_wall_vel(P, s, k) - vj;
                 vij[k] = vi[k] - vj;
             }
@@ -337,7 +331,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     // a zero-length step (the steps of a graph left after the output time is reached) changes
     // nothing: the stored a, v, shift and density state stay; the maxima are those of the last
     // real step, so the next step is the same (the initial evaluation, step 0, writes)
-    bool noop = st->dt == 0.0 && st->steps > 0;
+    bool noop = zero_step(st);
     if (active && lane == 0 && noop) {
 #pragma unroll
         for (int k = 0; k < D; ++k) {
@@ -351,8 +345,8 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float dt = (float)st->dt;
         if (cont) {
             // the corrector sigma^{n+1} = sigma^n + dt rate (the reorder's copy of sigma^n is
-            // `sigma`; the state array sig_out is not read by this pass)
-            // (on a re-summation step `sigma` already is the summation at the new positions)
+            // `sigma`, which on a re-summation step already is the summation at the new
+            // positions; the state array sig_out is not read by this pass)
             sig_out[i] = resum_step(P, st->steps) ? sigma[i] : sigma[i] + dt * rate;
             dsig_out[i] = rate;
         }

@@ -2,7 +2,8 @@
 # A third short device call of session 7 (~4 minutes; not run: too little device time was left): the continuity density re-summed every
 # `density_resum` steps (default 32), after calls 22a/22b showed its corner density drifting to
 # +20% at 512^2: the paper case's time per step with 0 / 32 and the summation, then the paper's
-# timing case run as a validation (512^2, dt 2.5e-5, 400,000 steps, background pressure 1 Pa).
+# timing case run as a validation (512^2, dt 2.5e-5, 400,000 steps, background pressure 1 Pa),
+# and the periodic 3D force kernel's register caps (the one check of session 6's unrun script not covered by 22a/22b).
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
 set -u -o pipefail
 . "$(dirname "$0")/gpu_env.sh"
@@ -19,4 +20,12 @@ V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=51
 $S validate $V --set 'density="continuity"' --out /tmp/pc 2>&1 | tail -2 | tee -a "$L"
 cp /tmp/pc/validation.json "$OUT/paper-case-pb1-continuity-resum32.json" 2>/dev/null
 cp /tmp/pc/diagnostics.csv "$OUT/paper-case-pb1-continuity-resum32-diagnostics.csv"
+say "== the spanwise-periodic 3D cavity at 1,030,301 particles, h/dr 1.3, 400 steps: register caps"
+# (written in session 6 and not run; its other checks ran in 22a/22b)
+P3="cases/cavity3d_re100.toml --backend cuda --block-size 128 -q --set particles.resolution=101 --set particles.h_over_dr=1.3 --dt 2.5e-5 --t-end 0.01 --set output.interval=0.01 --set output.vtk=false --set time.steady_tol=0"
+for r in 0 64 72 0 64; do
+  if [ "$r" = 0 ]; then unset SPHGPU_NVRTC_OPTS; else export SPHGPU_NVRTC_OPTS="--maxrregcount=$r"; fi
+  $S run $P3 --out /tmp/p3 && summ /tmp/p3 "periodic-3d maxreg=$r" | tee -a "$L"
+done
+unset SPHGPU_NVRTC_OPTS
 say "done"

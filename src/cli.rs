@@ -915,7 +915,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     let blocks = if a.block_sizes.is_empty() { vec![a.common.block_size] } else { a.block_sizes.clone() };
     let densities: Vec<Option<&str>> =
         if a.densities.is_empty() { vec![None] } else { a.densities.iter().map(|d| Some(d.as_str())).collect() };
-    if let Some(d) = a.densities.iter().find(|d| !["summation", "continuity"].contains(&d.as_str())) {
+    if let Some(d) = a.densities.iter().find(|d| !crate::scene::DENSITY_FORMS.contains(&d.as_str())) {
         bail!("--densities: {d} is not a density form; give summation and/or continuity");
     }
     let mut configs: Vec<(BackendChoice, u32, Option<&str>, String)> = Vec::new();
@@ -1097,7 +1097,8 @@ fn write_record(
 
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
     check_checkpoint_every(a.checkpoint_every)?;
-    let one_cavity = a.ladder.is_empty() && CASES.iter().any(|c| c.name == a.case);
+    let cavity = CASES.iter().any(|c| c.name == a.case);
+    let one_cavity = a.ladder.is_empty() && cavity;
     if (a.resume || a.checkpoint_every > 0.0) && !one_cavity {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!(
@@ -1106,7 +1107,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
             a.case
         );
     }
-    let cavity_ladder = !a.ladder.is_empty() && CASES.iter().any(|c| c.name == a.case);
+    let cavity_ladder = cavity && !a.ladder.is_empty();
     if !a.densities.is_empty() && !cavity_ladder {
         bail!("--densities applies to a cavity case with --ladder; for one run give --set 'density=\"continuity\"'");
     }

@@ -132,6 +132,12 @@ impl Params {
         m & self.walls
     }
 
+    /// Does the image mask `s` mirror axis `k` (through its low or its high wall)?
+    #[inline(always)]
+    pub fn mirrors_axis(s: u32, k: usize) -> bool {
+        s & (0b11 << (2 * k)) != 0
+    }
+
     /// Is mask `s` a valid set of walls to mirror through (never both walls of one axis)?
     #[inline(always)]
     pub fn valid_mirror(s: u32) -> bool {

@@ -130,6 +130,9 @@ fn default_curvature() -> String {
     "particle".into()
 }
 
+/// The values of `density`.
+pub const DENSITY_FORMS: [&str; 2] = ["summation", "continuity"];
+
 fn default_density_resum() -> u32 {
     32
 }
@@ -656,7 +659,7 @@ impl Scene {
         if !["laplacian", "monaghan"].contains(&self.viscous_term.as_str()) {
             bail!("viscous_term = \"{}\": choose \"laplacian\" or \"monaghan\"", self.viscous_term);
         }
-        if !["summation", "continuity"].contains(&self.density.as_str()) {
+        if !DENSITY_FORMS.contains(&self.density.as_str()) {
             bail!("density = \"{}\": choose \"summation\" or \"continuity\"", self.density);
         }
         if self.density == "continuity" && self.phases.len() > 1 {

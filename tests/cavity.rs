@@ -14,20 +14,22 @@ use sphgpu::scene::Scene;
 use sphgpu::solver::RunOptions;
 use sphgpu::validate::cavity;
 
+/// The Re 100 case of `scene` on one backend against Ghia, its errors printed under `label`.
+fn run_re100(scene: &Scene, opts: sphgpu::backend::BackendOptions, label: &str) -> cavity::CavityRun {
+    let o = RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() };
+    let run = cavity::run_case(scene, &o, 100).unwrap();
+    let e = &run.errors;
+    eprintln!(
+        "Re100 N=4096{label} on {}: RMS u {:.4} v {:.4}, max u {:.4} v {:.4}",
+        run.result.summary.backend.kind, e.rms_u, e.rms_v, e.max_u, e.max_v
+    );
+    run
+}
+
 per_backend!(re100_matches_ghia, |opts| {
-    let scene = Scene::default_cavity();
-    let run = cavity::run_case(
-        &scene,
-        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
-        100,
-    )
-    .unwrap();
+    let run = run_re100(&Scene::default_cavity(), opts, "");
     let (e, res) = (&run.errors, &run.result);
     assert_eq!(run.average.samples, 11, "profiles averaged over t = 9.0, 9.1, ..., 10.0");
-    eprintln!(
-        "Re100 N=4096 on {}: RMS u {:.4} v {:.4}, max u {:.4} v {:.4}",
-        res.summary.backend.kind, e.rms_u, e.rms_v, e.max_u, e.max_v
-    );
     assert_eq!(e.stations_u, 15);
     assert_eq!(e.stations_v, 15);
     assert!(e.rms_u <= 0.008, "RMS u {:.4}", e.rms_u);
@@ -58,17 +60,8 @@ per_backend!(re100_matches_ghia, |opts| {
 // +20% density by 1.4 L/U (H100, docs/validation.md).
 per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
     let scene = Scene::default_cavity().with_overrides(&["density=\"continuity\"".into()]).unwrap();
-    let run = cavity::run_case(
-        &scene,
-        &RunOptions { out_dir: None, backend: opts, quiet: true, verbose: false, ..Default::default() },
-        100,
-    )
-    .unwrap();
+    let run = run_re100(&scene, opts, ", continuity density,");
     let (e, res) = (&run.errors, &run.result);
-    eprintln!(
-        "Re100 N=4096, continuity density, on {}: RMS u {:.4} v {:.4}, max u {:.4} v {:.4}",
-        res.summary.backend.kind, e.rms_u, e.rms_v, e.max_u, e.max_v
-    );
     assert!(e.rms_u <= 0.008, "RMS u {:.4}", e.rms_u);
     assert!(e.rms_v <= 0.008, "RMS v {:.4}", e.rms_v);
     let d = res.history.last().unwrap();

@@ -36,6 +36,29 @@ fn run(choice: BackendChoice, scene: &Scene, steps: &[u64], tpp: Option<u32>) ->
     out
 }
 
+/// CPU and GPU snapshots after each of `steps` against (velocity, density) bounds of relative L2
+/// difference: same particle count, step and time; one line printed per step under `label`; the
+/// failures as text.
+fn compare(label: &str, c: &[Snapshot], g: &[Snapshot], steps: &[u64], bounds: &[(f64, f64)]) -> Vec<String> {
+    let mut failures = Vec::new();
+    for (k, &s) in steps.iter().enumerate() {
+        assert_eq!(c[k].len(), g[k].len(), "particle count");
+        assert_eq!((c[k].step, g[k].step), (s, s));
+        assert!((c[k].time - g[k].time).abs() < 1e-12, "time {} vs {}", c[k].time, g[k].time);
+        let dv = rel_l2(&c[k].vel, &g[k].vel);
+        let dr = rel_l2(&c[k].rho, &g[k].rho);
+        let dx = rel_l2(&c[k].pos, &g[k].pos);
+        eprintln!("{label} after {s:>4} steps: rel L2 velocity {dv:.3e}, density {dr:.3e}, position {dx:.3e}");
+        if dv > bounds[k].0 || dr > bounds[k].1 {
+            failures.push(format!(
+                "{label} after {s} steps: velocity {dv:.3e} (bound {:.0e}), density {dr:.3e} (bound {:.0e})",
+                bounds[k].0, bounds[k].1
+            ));
+        }
+    }
+    failures
+}
+
 #[test]
 fn cpu_and_cuda_agree_after_1_10_1000_steps() {
     if common::backend(BackendChoice::Cuda).is_none() {
@@ -46,24 +69,7 @@ fn cpu_and_cuda_agree_after_1_10_1000_steps() {
     let c = run(BackendChoice::Cpu, &scene, &steps, None);
     // one thread per particle: the GPU sums neighbours in the CPU's order
     let g = run(BackendChoice::Cuda, &scene, &steps, Some(1));
-    let bounds = [(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)];
-    let mut failures = Vec::new();
-    for (k, &s) in steps.iter().enumerate() {
-        assert_eq!(c[k].len(), g[k].len(), "particle count");
-        assert_eq!(c[k].step, s);
-        assert_eq!(g[k].step, s);
-        assert!((c[k].time - g[k].time).abs() < 1e-12, "time {} vs {}", c[k].time, g[k].time);
-        let dv = rel_l2(&c[k].vel, &g[k].vel);
-        let dr = rel_l2(&c[k].rho, &g[k].rho);
-        let dx = rel_l2(&c[k].pos, &g[k].pos);
-        eprintln!("parity (tpp 1) after {s:>4} steps: rel L2 velocity {dv:.3e}, density {dr:.3e}, position {dx:.3e}");
-        if dv > bounds[k].0 || dr > bounds[k].1 {
-            failures.push(format!(
-                "after {s} steps: velocity {dv:.3e} (bound {:.0e}), density {dr:.3e} (bound {:.0e})",
-                bounds[k].0, bounds[k].1
-            ));
-        }
-    }
+    let failures = compare("parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)]);
     assert!(failures.is_empty(), "{failures:?}");
 }
 
@@ -86,21 +92,8 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     let g = run(BackendChoice::Cuda, &scene, &steps, Some(1));
     let ga = run(BackendChoice::Cuda, &scene, &[1], None);
     let (cs, gs) = (run(BackendChoice::Cpu, &base, &[10], None), run(BackendChoice::Cuda, &base, &[10], Some(1)));
-    let bounds = [(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)];
-    let mut failures = Vec::new();
-    for (k, &s) in steps.iter().enumerate() {
-        assert_eq!(c[k].len(), g[k].len(), "particle count");
-        assert_eq!((c[k].step, g[k].step), (s, s));
-        let dv = rel_l2(&c[k].vel, &g[k].vel);
-        let dr = rel_l2(&c[k].rho, &g[k].rho);
-        eprintln!("continuity parity (tpp 1) after {s:>4} steps: rel L2 velocity {dv:.3e}, density {dr:.3e}");
-        if dv > bounds[k].0 || dr > bounds[k].1 {
-            failures.push(format!(
-                "after {s} steps: velocity {dv:.3e} (bound {:.0e}), density {dr:.3e} (bound {:.0e})",
-                bounds[k].0, bounds[k].1
-            ));
-        }
-    }
+    let mut failures =
+        compare("continuity parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)]);
     let (dv, dr) = (rel_l2(&c[0].vel, &ga[0].vel), rel_l2(&c[0].rho, &ga[0].rho));
     eprintln!("continuity parity (auto tpp) after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     if dv > 1e-4 || dr > 1e-6 {
@@ -108,13 +101,8 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     }
     let r8 = scene.with_overrides(&["density_resum=8".into()]).unwrap();
     let (c8, g8) = (run(BackendChoice::Cpu, &r8, &[7, 8, 9], None), run(BackendChoice::Cuda, &r8, &[7, 8, 9], Some(1)));
-    for (k, s) in [7, 8, 9].iter().enumerate() {
-        let dr = rel_l2(&c8[k].rho, &g8[k].rho);
-        eprintln!("continuity parity, re-summed every 8, after {s} steps: rel L2 density {dr:.3e}");
-        if dr > 1e-7 {
-            failures.push(format!("re-summed every 8, after {s} steps: density {dr:.3e} (bound 1e-7)"));
-        }
-    }
+    // the density bound only (velocities as after 10 steps above)
+    failures.extend(compare("continuity parity, re-summed every 8,", &c8, &g8, &[7, 8, 9], &[(1e-5, 1e-7); 3]));
     let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].rho, &c[1].rho), rel_l2(&gs[0].rho, &g[1].rho));
     eprintln!("continuity vs summation after 10 steps: density moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");
     if !(moved_cpu > 1e-6 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25) {

@@ -369,10 +369,7 @@ impl<const D: usize> Cpu<D> {
             crossings: 0,
             counters: Counters::default(),
         };
-        me.sort();
-        me.cell_ranges();
-        me.density(); // the initial density is the summation with either density form
-        me.interactions();
+        me.evaluate(0.0, true);
         me.dsig.copy_from_slice(&me.dsig_new);
         me.grid_valid = true;
         me.dt_next = me.next_dt();
@@ -417,31 +414,27 @@ impl<const D: usize> Cpu<D> {
     }
 
     /// Sort, cell ranges, density and forces at the current positions and velocities, `dt` the
-    /// step being taken (the continuity density's predictor).
-    fn evaluate(&mut self, dt: f32) {
+    /// step being taken (the continuity density's predictor); `initial`: the first evaluation,
+    /// whose density is the summation with either density form (as `Cuda::enqueue_step`).
+    fn evaluate(&mut self, dt: f32, initial: bool) {
         self.sort();
         self.cell_ranges();
-        if self.p.density_form != 0 && !self.resum_due() {
+        if self.p.density_form != 0 && !initial && !self.resum_due() {
             self.predicted_pressure(dt);
         } else {
             self.density();
         }
-        self.interactions();
+        if self.p.st_coef > 0.0 {
+            self.colour_gradient();
+            self.curvature();
+        }
+        self.forces();
     }
 
     /// Continuity density: is the step being taken (number self.step + 1) a re-summation?
     fn resum_due(&self) -> bool {
         let k = self.p.density_resum as u64;
         self.p.density_form != 0 && k > 0 && (self.step + 1) % k == 0
-    }
-
-    /// The surface-tension stages (when on) and the force pass.
-    fn interactions(&mut self) {
-        if self.p.st_coef > 0.0 {
-            self.colour_gradient();
-            self.curvature();
-        }
-        self.forces();
     }
 
     fn sort(&mut self) {
@@ -588,7 +581,7 @@ impl<const D: usize> Cpu<D> {
                     let mut gd = 0.0f32;
                     for k in 0..D {
                         // only the mirrored (wall-normal) axes: the others may carry a periodic shift
-                        if s & (0b11 << (2 * k)) != 0 {
+                        if Params::mirrors_axis(s, k) {
                             gd += p.gravity[k] * (xi[k] - r[k] - xj[k]);
                         }
                     }
@@ -618,7 +611,7 @@ impl<const D: usize> Cpu<D> {
                     // the no-slip velocity of the viscous term
                     let mut vr = 0.0f32;
                     for k in 0..D {
-                        let vjk = if s & (0b11 << (2 * k)) != 0 { -vj[k] } else { vj[k] };
+                        let vjk = if Params::mirrors_axis(s, k) { -vj[k] } else { vj[k] };
                         vr += (vi[k] - vjk) * r[k];
                     }
                     rate += f * vr;
@@ -780,7 +773,7 @@ impl<const D: usize> Cpu<D> {
                 let Some(mut nj) = unit(&gradc[j]) else { return };
                 // a ghost image carries the mirrored normal
                 for k in 0..D {
-                    if s & (0b11 << (2 * k)) != 0 {
+                    if Params::mirrors_axis(s, k) {
                         nj[k] = -nj[k];
                     }
                 }
@@ -910,7 +903,7 @@ impl<const D: usize> Cpu<D> {
         let dtf = dt as f32;
         self.crossings += self.kick_drift(dtf);
         self.dt_last = dt; // the shifting displacement of the next drift scales with this step
-        self.evaluate(dtf);
+        self.evaluate(dtf, false);
         self.kick(dtf);
         self.t += dt;
         self.step += 1;
@@ -966,11 +959,7 @@ impl<const D: usize> Backend for Cpu<D> {
         s.vel = bytemuck::cast_slice(&self.v).to_vec();
         s.rho = (0..n).map(|i| self.sigma[i] * self.p.mass[Params::phase_of(&self.phase, i)]).collect();
         // the continuity density's pres is the predictor's (p of sigma*): report p of sigma
-        s.p = if self.dsig.is_empty() {
-            self.pres.clone()
-        } else {
-            self.sigma.iter().map(|&sg| super::pressure_terms(&self.p, 0, sg).0).collect()
-        };
+        s.p = if self.dsig.is_empty() { self.pres.clone() } else { super::pressures(&self.p, &self.sigma) };
         s.phase = if self.phase.is_empty() { vec![0; n] } else { self.phase.clone() };
         Ok(s)
     }

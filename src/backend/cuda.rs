@@ -1206,7 +1206,7 @@ impl Backend for Cuda {
         // the continuity density's pres is the predictor's (p of sigma*): report p of sigma
         let p = match &self.bufs.dsig {
             None => self.field(&self.bufs.pres, "downloading pressure")?,
-            Some(_) => sigma.iter().map(|&sg| super::pressure_terms(&self.p, 0, sg).0).collect(),
+            Some(_) => super::pressures(&self.p, &sigma),
         };
         Ok(Snapshot {
             dim: self.dim,

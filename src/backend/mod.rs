@@ -339,6 +339,12 @@ pub(crate) fn pressure_terms(p: &Params, ph: usize, sigma: f32) -> (f32, [f32; 2
     (pr, [pr * is2, is2])
 }
 
+/// The pressure of each (single-phase) particle at number density `sigma[i]`: the snapshots of
+/// the continuity density, whose stored pressure is the predictor's.
+pub(crate) fn pressures(p: &Params, sigma: &[f32]) -> Vec<f32> {
+    sigma.iter().map(|&s| pressure_terms(p, 0, s).0).collect()
+}
+
 /// Which backend the user asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]

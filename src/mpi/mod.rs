@@ -193,11 +193,6 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
     let scene = scene_of(a)?;
     scene.validate()?;
     solver::check_fixed_dt(&scene)?;
-    if scene.density == "continuity" {
-        bail!(
-            "density = \"continuity\" is not supported by mpi-run (its slabs exchange positions and velocities, not the evolved density): use density = \"summation\" or `sphgpu run`"
-        );
-    }
     if let Some(t) = a.common.threads {
         if t == 0 {
             bail!("--threads 0: give at least one thread");
@@ -212,6 +207,7 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
     let set = setup::particles(&scene)?;
     let n_total = set.len();
     let params = setup::params(&scene, n_total)?;
+    slab::check_density(&params)?;
     let d = scene.dim as usize;
     let axis = decomp::longest_axis(&scene.domain.size);
     let periodic = scene.domain.periodic.get(axis).copied().unwrap_or(false);
