@@ -166,7 +166,7 @@ pub struct ValidateArgs {
     /// Droplet: particles across the box (default 120, the paper's).
     #[arg(long)]
     pub resolution: Option<u32>,
-    /// Resolution ladder, particles across: taylor-green / poiseuille / hydrostatic (default 32,64,128 / 16,32,64 / 16,32,64); for a cavity case each rung is a full validation and a ladder table and charts are written.
+    /// Resolution ladder, particles across: taylor-green / poiseuille / hydrostatic (default 32,64,128 / 16,32,64 / 16,32,64); for a cavity case each rung is a full validation and a ladder table (ladder.csv) and charts are written; a rung the watchdog stops is a row with its reason, the ladder goes on, and the command exits non-zero.
     #[arg(long, value_delimiter = ',')]
     pub ladder: Vec<u32>,
     /// taylor-green / poiseuille / cavity ladders: backends of the ladder, comma-separated (default: the --backend one).
@@ -946,6 +946,8 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
         wall: f64,
         steps: f64,
         label: String,
+        /// Why the run stopped before its end (the watchdog's message), if it did.
+        stopped: Option<String>,
     }
     let mut rows: Vec<Rung> = Vec::new();
     for (choice, bs, density, tag) in &configs {
@@ -966,13 +968,34 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
             };
             sub.out = Some(dir.clone());
             sub.quiet = true;
-            // a coarse rung may fail the bound (the table says so); a run that wrote no record
-            // (no GPU, a bad scene) stops the ladder with its error
+            // a coarse rung may fail the bound (the table says so); a rung the watchdog stopped
+            // (a void, a density blow-up: a fine rung may lose stability first) is a row of the
+            // table too, and the ladder goes on; any other run that wrote no record (no GPU, a
+            // bad scene) stops the ladder with its error
+            let started = std::time::Instant::now();
             let r = validate_cmd(sub);
             let record = dir.join("validation.json");
             if !record.exists() {
-                r.with_context(|| format!("{} ladder, {n} across on {tag}", a.case))?;
-                bail!("{} ladder, {n} across on {tag}: no {} was written", a.case, record.display());
+                let e = match r {
+                    Err(e) => e,
+                    Ok(()) => bail!("{} ladder, {n} across on {tag}: no {} was written", a.case, record.display()),
+                };
+                let Some(f) = e.downcast_ref::<crate::solver::watchdog::RunFailure>() else {
+                    return Err(e.context(format!("{} ladder, {n} across on {tag}", a.case)));
+                };
+                // the full message (with its resume hint) once; the table gets the short form
+                eprintln!("{} ladder, {n} across on {tag}: {}", a.case, f.message);
+                let why = format!("stopped at t = {:.3} s after {} steps: {}", f.t, f.step, f.mode.name());
+                rows.push(Rung {
+                    n,
+                    rms_u: f64::NAN,
+                    rms_v: f64::NAN,
+                    wall: started.elapsed().as_secs_f64(),
+                    steps: f.step as f64,
+                    label: if configs.len() > 1 { tag.clone() } else { format!("{choice:?}").to_lowercase() },
+                    stopped: Some(why),
+                });
+                continue;
             }
             let rec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&record)?)?;
             let e = &rec["errors"];
@@ -984,15 +1007,20 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                 wall: rec["wall_seconds"].as_f64().unwrap_or(f64::NAN),
                 steps: rec["steps"].as_f64().unwrap_or(f64::NAN),
                 label: if configs.len() > 1 { tag.clone() } else { kind },
+                stopped: None,
             });
         }
     }
     println!("{} ladder: N across, RMS u, RMS v, wall s, steps, configuration", a.case);
     for r in &rows {
-        println!("{:<5} {:.4} {:.4} {:.1} {} {}", r.n, r.rms_u, r.rms_v, r.wall, r.steps, r.label);
+        match &r.stopped {
+            None => println!("{:<5} {:.4} {:.4} {:.1} {} {}", r.n, r.rms_u, r.rms_v, r.wall, r.steps, r.label),
+            Some(why) => println!("{:<5} - - {:.1} {} {} ({why})", r.n, r.wall, r.steps, r.label),
+        }
     }
     let err = |r: &Rung| 0.5 * (r.rms_u + r.rms_v);
-    let first: Vec<&Rung> = rows.iter().filter(|r| r.label == rows[0].label).collect();
+    // the order and the charts are of the rungs that ran to their end
+    let first: Vec<&Rung> = rows.iter().filter(|r| r.label == rows[0].label && r.stopped.is_none()).collect();
     let xs: Vec<f64> = first.iter().map(|r| (r.n as f64).ln()).collect();
     let ys: Vec<f64> = first.iter().map(|r| err(r).ln()).collect();
     if first.len() >= 2 {
@@ -1004,11 +1032,18 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     }
     let labels: Vec<String> =
         configs.iter().map(|c| if configs.len() > 1 { c.3.clone() } else { rows[0].label.clone() }).collect();
-    let mut csv = String::from("resolution,rms_u,rms_v,wall_s,steps,configuration\n");
+    let mut csv = String::from("resolution,rms_u,rms_v,wall_s,steps,configuration,stopped\n");
     for r in &rows {
-        csv.push_str(&format!("{},{:.7e},{:.7e},{:.7e},{},{}\n", r.n, r.rms_u, r.rms_v, r.wall, r.steps, r.label));
+        let why = r.stopped.as_deref().unwrap_or("").replace(['"', '\n'], "'");
+        csv.push_str(&format!(
+            "{},{:.7e},{:.7e},{:.7e},{},{},\"{why}\"\n",
+            r.n, r.rms_u, r.rms_v, r.wall, r.steps, r.label
+        ));
     }
     crate::output::write_atomic(&base.join("ladder.csv"), csv.as_bytes())?;
+    if first.is_empty() {
+        bail!("{} ladder: every rung stopped before its end; ladder.csv in {} says where", a.case, base.display());
+    }
     plots::line_chart(
         &base.join("ladder_convergence.png"),
         &plots::Chart {
@@ -1034,9 +1069,25 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     )?;
     let groups = labels
         .iter()
-        .map(|l| (l.clone(), rows.iter().filter(|r| &r.label == l).map(|r| (r.wall, err(r))).collect()))
+        .map(|l| {
+            let pts = rows.iter().filter(|r| &r.label == l && r.stopped.is_none()).map(|r| (r.wall, err(r)));
+            (l.clone(), pts.collect())
+        })
         .collect();
-    accuracy_speed_chart(&base.join("ladder_error_vs_time.png"), &a.case, "mean RMS error / U", groups)
+    accuracy_speed_chart(&base.join("ladder_error_vs_time.png"), &a.case, "mean RMS error / U", groups)?;
+    let stopped: Vec<String> =
+        rows.iter().filter(|r| r.stopped.is_some()).map(|r| format!("{} across on {}", r.n, r.label)).collect();
+    if !stopped.is_empty() {
+        bail!(
+            "{} ladder: {} of {} rungs stopped before their end ({}); the table and charts in {} hold the others",
+            a.case,
+            stopped.len(),
+            rows.len(),
+            stopped.join(", "),
+            base.display()
+        );
+    }
+    Ok(())
 }
 
 /// The accuracy-against-speed chart of a ladder: error against wall time (log-log), one point

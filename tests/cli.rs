@@ -239,3 +239,48 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert!(ra["errors"]["rms_u"].as_f64().unwrap() > 0.0);
     assert_eq!(read(&a.join("diagnostics.csv")), read(&b.join("diagnostics.csv")), "diagnostics bit for bit");
 }
+
+/// A cavity ladder whose fine rung the watchdog stops (sound speed 1.2 m/s for a lid of 1 m/s:
+/// the density deviates 23% at 24 across after 7 steps, while 16 across runs its 0.15 s) keeps
+/// the coarse rung's errors, writes the stopped rung as a row with its reason, and exits
+/// non-zero naming it.
+#[test]
+fn ladder_records_a_rung_the_watchdog_stopped_and_goes_on() {
+    let dir = TempDir::new("ladder-stop");
+    let out = dir.path().to_str().unwrap();
+    let o = sphgpu(&[
+        "validate",
+        "cavity-re100",
+        "--backend",
+        "cpu",
+        "-q",
+        "--ladder",
+        "24,16",
+        "--set",
+        "eos.sound_speed=1.2",
+        "--set",
+        "time.t_end=0.15",
+        "--out",
+        out,
+    ]);
+    assert!(!o.status.success(), "a stopped rung must fail the ladder");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("1 of 2 rungs stopped before their end (24 across on cpu)"), "stderr: {err}");
+    let csv = read(&dir.path().join("ladder.csv"));
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows[0], "resolution,rms_u,rms_v,wall_s,steps,configuration,stopped");
+    assert_eq!(rows.len(), 3, "{csv}");
+    // the stopped rung ran first: the ladder went on to the next
+    assert!(
+        rows[1].starts_with("24,NaN,NaN,")
+            && rows[1].ends_with(",cpu,\"stopped at t = 0.100 s after 7 steps: density deviation\""),
+        "{}",
+        rows[1]
+    );
+    let f: Vec<&str> = rows[2].split(',').collect();
+    assert_eq!(f[0], "16");
+    let (u, v): (f64, f64) = (f[1].parse().unwrap(), f[2].parse().unwrap());
+    assert!(u > 0.0 && u < 1.0 && v > 0.0 && v < 1.0, "RMS errors of the 16 rung: {u} {v}");
+    assert!(rows[2].ends_with(",cpu,\"\""), "{}", rows[2]);
+    assert!(dir.path().join("ladder_error_vs_time.png").exists());
+}
