@@ -17,9 +17,13 @@ cp target/release/sphgpu .gpu/
 for t in cavity parity params_layout droplet analytic checkpoint watchdog three_d cavity3d dambreak grid; do
   cp "$(cargo test --release --no-run --message-format=json 2>/dev/null | exe $t)" ".gpu/$t"
 done
-cargo build --release --features mpi
-cp target/release/sphgpu .gpu/sphgpu-mpi
-cp "$(cargo test --release --features mpi --no-run --message-format=json 2>/dev/null | exe mpi)" .gpu/mpi
-cargo build --release # leave the default binary in target/
+if command -v mpicc >/dev/null; then
+  cargo build --release --features mpi
+  cp target/release/sphgpu .gpu/sphgpu-mpi
+  cp "$(cargo test --release --features mpi --no-run --message-format=json 2>/dev/null | exe mpi)" .gpu/mpi
+  cargo build --release # leave the default binary in target/
+else
+  echo "gpu_stage: no MPI here (mpicc not found): .gpu/sphgpu-mpi and .gpu/mpi not staged" >&2
+fi
 strip .gpu/*
 du -sh .gpu
