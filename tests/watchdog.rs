@@ -47,6 +47,8 @@ fn failure_message_names_mode_step_and_worst_particle_and_keeps_the_state() {
         msg.contains(&format!("step {}", f.step)) && msg.contains(f.mode.name()) && msg.contains("worst particle id"),
         "{msg}"
     );
+    // a time-step failure names the time-step remedies, not shifting
+    assert!(msg.ends_with("Lower time.dt or time.cfl, or raise eos.sound_speed"), "{msg}");
     assert!(dir.join("failed_state.vtu").exists() && dir.join("diagnostics.csv").exists());
     // the last good state is a restart point, earlier than the failure
     assert!(msg.contains("the last good state"), "{msg}");

@@ -402,11 +402,12 @@ impl Rank<'_> {
                 step: d.step,
                 t: d.t,
                 message: format!(
-                    "run failed at step {} (t = {:.6} s) on {} MPI ranks: {} ({what}). Lower time.dt or time.cfl, raise eos.sound_speed, or try particles.shifting",
+                    "run failed at step {} (t = {:.6} s) on {} MPI ranks: {} ({what}). {}",
                     d.step,
                     d.t,
                     self.comm.size,
-                    mode.name()
+                    mode.name(),
+                    mode.remedy()
                 ),
             }
             .into());

@@ -296,11 +296,11 @@ pub fn run_observed(
                     step: d.step,
                     t: d.t,
                     message: format!(
-                        "run failed at step {} (t = {:.6} s): {} ({what}); worst particle id {id} at {pos:?}; last good output t = {last_good:.6} s{saved}. \
-                         Lower time.dt or time.cfl, raise eos.sound_speed, or try particles.shifting",
+                        "run failed at step {} (t = {:.6} s): {} ({what}); worst particle id {id} at {pos:?}; last good output t = {last_good:.6} s{saved}. {}",
                         d.step,
                         d.t,
-                        mode.name()
+                        mode.name(),
+                        mode.remedy()
                     ),
                 }
                 .into());

@@ -36,6 +36,21 @@ impl Mode {
             Mode::Clump => "clump",
         }
     }
+
+    /// What to change, for the failure message. A time-step failure (the acoustic mode) wants a
+    /// smaller step or a stiffer fluid; voids, clumps and wall contacts come from the particle
+    /// distribution (negative pressure pulls particles together and onto their mirror images),
+    /// for which shifting is the remedy measured in docs/stability.md.
+    pub fn remedy(&self) -> &'static str {
+        match self {
+            Mode::NonFinite | Mode::DensityDeviation | Mode::VelocityBlowUp => {
+                "Lower time.dt or time.cfl, or raise eos.sound_speed"
+            }
+            Mode::WallPenetration | Mode::Void | Mode::Clump => {
+                "The particle distribution broke, not the time step: try particles.shifting = 6 (single phase, summation density) or eos.background_pressure of about rho U^2 (docs/stability.md)"
+            }
+        }
+    }
 }
 
 pub const MAX_DENSITY_DEVIATION: f64 = 0.2;
@@ -193,6 +208,16 @@ pub fn worst_particle(s: &Snapshot, mode: Mode, diag: &Diagnostics) -> (u32, Vec
 mod tests {
     use super::*;
     use crate::backend::NeighbourExtreme;
+
+    #[test]
+    fn distribution_failures_point_at_shifting_and_step_failures_at_the_step() {
+        for m in [Mode::Void, Mode::Clump, Mode::WallPenetration] {
+            assert!(m.remedy().contains("particles.shifting = 6"), "{:?}", m);
+        }
+        for m in [Mode::NonFinite, Mode::DensityDeviation, Mode::VelocityBlowUp] {
+            assert!(m.remedy().contains("time.dt") && !m.remedy().contains("shifting"), "{:?}", m);
+        }
+    }
 
     fn diag(lo: u32, hi: u32) -> Diagnostics {
         Diagnostics {
