@@ -179,6 +179,11 @@ pub struct ValidateArgs {
     /// continuity (default: the scene's).
     #[arg(long, value_delimiter = ',')]
     pub densities: Vec<String>,
+    /// Cavity ladders: a scene variant to run each rung with, `LABEL:KEY=VALUE[;KEY=VALUE...]`
+    /// (the --set overrides of that variant; `LABEL:` alone is the scene as given); repeat the
+    /// flag for several, e.g. `--variant plain: --variant shift6:particles.shifting=6`.
+    #[arg(long = "variant", value_name = "LABEL:KEY=VALUE[;...]", value_parser = parse_variant)]
+    pub variants: Vec<(String, Vec<String>)>,
     /// Droplet: Lamb periods to run (default 3.5).
     #[arg(long)]
     pub periods: Option<f64>,
@@ -903,6 +908,22 @@ fn record_into_docs(case: &str, dir: &std::path::Path, tag: &str, docs: &std::pa
     Ok(n)
 }
 
+/// `--variant LABEL:KEY=VALUE[;KEY=VALUE...]` -> (label, the --set overrides).
+fn parse_variant(s: &str) -> Result<(String, Vec<String>), String> {
+    let (label, sets) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s}: give LABEL:KEY=VALUE[;KEY=VALUE...], e.g. shift6:particles.shifting=6"))?;
+    let label = label.trim();
+    if label.is_empty() || label.contains([',', '"', ' ']) {
+        return Err(format!("{s}: the label before ':' must be a non-empty word (no spaces, commas or quotes)"));
+    }
+    let sets: Vec<String> = sets.split(';').map(str::trim).filter(|kv| !kv.is_empty()).map(String::from).collect();
+    if let Some(kv) = sets.iter().find(|kv| !kv.contains('=')) {
+        return Err(format!("{s}: `{kv}` is not KEY=VALUE"));
+    }
+    Ok((label.to_string(), sets))
+}
+
 /// A resolution ladder of one cavity case: each rung is a full validation run (its own folder);
 /// the error is the mean of the RMS u and RMS v errors. Writes the ladder table and the
 /// convergence and accuracy-against-speed charts.
@@ -918,23 +939,50 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     if let Some(d) = a.densities.iter().find(|d| !crate::scene::DENSITY_FORMS.contains(&d.as_str())) {
         bail!("--densities: {d} is not a density form; give summation and/or continuity");
     }
-    let mut configs: Vec<(BackendChoice, u32, Option<&str>, String)> = Vec::new();
-    for &d in &densities {
-        let suffix = match d {
-            Some(d) if densities.len() > 1 => format!(" {d}"),
-            _ => String::new(),
-        };
-        for &b in &backends {
-            if b == BackendChoice::Cpu {
-                configs.push((b, a.common.block_size, d, format!("cpu{suffix}")));
-            } else {
-                for &bs in &blocks {
-                    let tag = if blocks.len() > 1 {
-                        format!("{b:?} b{bs}").to_lowercase()
-                    } else {
-                        format!("{b:?}").to_lowercase()
-                    };
-                    configs.push((b, bs, d, format!("{tag}{suffix}")));
+    let variants: Vec<(String, Vec<String>)> =
+        if a.variants.is_empty() { vec![(String::new(), Vec::new())] } else { a.variants.clone() };
+    if let Some(v) = variants.iter().enumerate().find(|(i, v)| variants[..*i].iter().any(|w| w.0 == v.0)) {
+        bail!("--variant: the label {} is given twice; give each variant its own label", v.1 .0);
+    }
+    /// One configuration of the ladder: every rung runs once with it.
+    struct Config<'a> {
+        backend: BackendChoice,
+        block: u32,
+        density: Option<&'a str>,
+        /// The variant's --set overrides.
+        sets: Vec<String>,
+        label: String,
+    }
+    let mut configs: Vec<Config> = Vec::new();
+    for (vlabel, vsets) in &variants {
+        for &d in &densities {
+            let mut suffix = match d {
+                Some(d) if densities.len() > 1 => format!(" {d}"),
+                _ => String::new(),
+            };
+            if variants.len() > 1 {
+                suffix.push_str(&format!(" {vlabel}"));
+            }
+            for &b in &backends {
+                if b == BackendChoice::Cpu {
+                    let label = format!("cpu{suffix}");
+                    configs.push(Config {
+                        backend: b,
+                        block: a.common.block_size,
+                        density: d,
+                        sets: vsets.clone(),
+                        label,
+                    });
+                } else {
+                    for &bs in &blocks {
+                        let tag = if blocks.len() > 1 {
+                            format!("{b:?} b{bs}").to_lowercase()
+                        } else {
+                            format!("{b:?}").to_lowercase()
+                        };
+                        let label = format!("{tag}{suffix}");
+                        configs.push(Config { backend: b, block: bs, density: d, sets: vsets.clone(), label });
+                    }
                 }
             }
         }
@@ -950,13 +998,16 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
         stopped: Option<String>,
     }
     let mut rows: Vec<Rung> = Vec::new();
-    for (choice, bs, density, tag) in &configs {
+    for c in &configs {
+        let (choice, bs, density, vsets, tag) = (&c.backend, &c.block, &c.density, &c.sets, &c.label);
         for &n in &a.ladder {
             let mut sub = a.clone();
             sub.ladder.clear();
             sub.densities.clear();
+            sub.variants.clear();
             sub.common.backend = *choice;
             sub.common.block_size = *bs;
+            sub.sets.extend(vsets.iter().cloned());
             sub.sets.push(format!("particles.resolution={n}"));
             if let Some(d) = density {
                 sub.sets.push(format!("density={d:?}"));
@@ -1020,18 +1071,20 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     }
     let err = |r: &Rung| 0.5 * (r.rms_u + r.rms_v);
     // the order and the charts are of the rungs that ran to their end
-    let first: Vec<&Rung> = rows.iter().filter(|r| r.label == rows[0].label && r.stopped.is_none()).collect();
+    // the convergence chart and the order: the first configuration with a rung that ran
+    let ran = rows.iter().find(|r| r.stopped.is_none()).map_or(rows[0].label.clone(), |r| r.label.clone());
+    let first: Vec<&Rung> = rows.iter().filter(|r| r.label == ran && r.stopped.is_none()).collect();
     let xs: Vec<f64> = first.iter().map(|r| (r.n as f64).ln()).collect();
     let ys: Vec<f64> = first.iter().map(|r| err(r).ln()).collect();
     if first.len() >= 2 {
         println!(
             "observed order of the mean RMS error ({}): {:.2}",
-            rows[0].label,
+            ran,
             -crate::validate::analytic::least_squares_slope(&xs, &ys)
         );
     }
     let labels: Vec<String> =
-        configs.iter().map(|c| if configs.len() > 1 { c.3.clone() } else { rows[0].label.clone() }).collect();
+        configs.iter().map(|c| if configs.len() > 1 { c.label.clone() } else { rows[0].label.clone() }).collect();
     let mut csv = String::from("resolution,rms_u,rms_v,wall_s,steps,configuration,stopped\n");
     for r in &rows {
         let why = r.stopped.as_deref().unwrap_or("").replace(['"', '\n'], "'");
@@ -1047,7 +1100,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     plots::line_chart(
         &base.join("ladder_convergence.png"),
         &plots::Chart {
-            title: format!("{}: RMS error against Ghia ({})", a.case, rows[0].label),
+            title: format!("{}: RMS error against Ghia ({ran})", a.case),
             x_label: "particles across".into(),
             y_label: "RMS error / U".into(),
             log_x: true,
@@ -1071,8 +1124,9 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
         .iter()
         .map(|l| {
             let pts = rows.iter().filter(|r| &r.label == l && r.stopped.is_none()).map(|r| (r.wall, err(r)));
-            (l.clone(), pts.collect())
+            (l.clone(), pts.collect::<Vec<_>>())
         })
+        .filter(|g| !g.1.is_empty()) // a configuration whose every rung stopped has no point
         .collect();
     accuracy_speed_chart(&base.join("ladder_error_vs_time.png"), &a.case, "mean RMS error / U", groups)?;
     let stopped: Vec<String> =
@@ -1161,6 +1215,9 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let cavity_ladder = cavity && !a.ladder.is_empty();
     if !a.densities.is_empty() && !cavity_ladder {
         bail!("--densities applies to a cavity case with --ladder; for one run give --set 'density=\"continuity\"'");
+    }
+    if !a.variants.is_empty() && !cavity_ladder {
+        bail!("--variant applies to a cavity case with --ladder; for one run give the overrides with --set");
     }
     if a.case == "all" {
         return validate_all(&a);

@@ -220,6 +220,22 @@ const CLI_CASES: &[CliCase] = &[
         &["--densities: sum is not a density form; give summation and/or continuity"],
     ),
     cli(
+        &["validate", "cavity-re100", "--variant", "shift6:particles.shifting=6", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--variant applies to a cavity case with --ladder; for one run give the overrides with --set"],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--ladder", "16", "--variant", "a:", "--variant", "a:particles.shifting=6", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--variant: the label a is given twice; give each variant its own label"],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--ladder", "16", "--variant", "shift6", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["shift6: give LABEL:KEY=VALUE[;KEY=VALUE...], e.g. shift6:particles.shifting=6"],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--ladder", "16", "--variant", "s:particles.shifting", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["s:particles.shifting: `particles.shifting` is not KEY=VALUE"],
+    ),
+    cli(
         &["validate", "cavity-re100", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
         &["--resume: no checkpoint in ", " (write one with --checkpoint-every, or stop a run with Ctrl-C; give the folder with --out)"],
     ),

@@ -284,3 +284,38 @@ fn ladder_records_a_rung_the_watchdog_stopped_and_goes_on() {
     assert!(rows[2].ends_with(",cpu,\"\""), "{}", rows[2]);
     assert!(dir.path().join("ladder_error_vs_time.png").exists());
 }
+
+/// `--variant LABEL:KEY=VALUE[;...]` runs every rung once per variant with its overrides: here
+/// the scene as given, and one with the sound speed of the test above, which the watchdog stops
+/// at 16 across (density deviation at t = 0.2 s) while the plain variant runs its 0.25 s.
+#[test]
+fn ladder_variants_apply_their_overrides() {
+    let dir = TempDir::new("ladder-variant");
+    let out = dir.path().to_str().unwrap();
+    let o = sphgpu(&[
+        "validate",
+        "cavity-re100",
+        "--backend",
+        "cpu",
+        "-q",
+        "--ladder",
+        "16",
+        "--set",
+        "time.t_end=0.25",
+        "--variant",
+        "plain:",
+        "--variant",
+        "soft:eos.sound_speed=1.2;eos.gamma=7",
+        "--out",
+        out,
+    ]);
+    assert!(!o.status.success(), "the soft variant's stop must fail the ladder");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("1 of 2 rungs stopped before their end (16 across on cpu soft)"), "stderr: {err}");
+    let csv = read(&dir.path().join("ladder.csv"));
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    assert!(rows[1].starts_with("16,") && rows[1].ends_with(",cpu plain,\"\""), "{}", rows[1]);
+    assert!(rows[2].ends_with(",cpu soft,\"stopped at t = 0.200 s after 10 steps: density deviation\""), "{}", rows[2]);
+    assert!(dir.path().join("n16_cpu_plain").join("validation.json").exists());
+}
