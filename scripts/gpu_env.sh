@@ -19,3 +19,20 @@ r=d.get('per_rank',[])
 print(sys.argv[2],'ranks',d.get('ranks',1),'N',d.get('particles_final',d.get('particles')),'steps',d['steps'],'ms/step %.3f'%d['ms_per_step'],
  'compute',' '.join('%.3f'%x['compute_ms_per_step'] for x in r),'exch',' '.join('%.3f'%x['exchange_ms_per_step'] for x in r),
  'halo',' '.join('%.0f'%x['halo_particles_mean'] for x in r))" "$1" "$2"; }
+# the paper's timing case (512^2, dt 2.5e-5, 400,000 steps) run as a validation, once per
+# argument "TAG:KEY=VALUE KEY=VALUE ..." (its --set overrides): the table and a run summary in
+# the log, OUT/paper-case-TAG.json and OUT/paper-case-TAG-diagnostics.csv
+paper_case_variants() {
+  local V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=512 --set time.dt=2.5e-5 --set time.steady_tol=0 --set output.vtk=false"
+  local v tag sets kv
+  for v in "$@"; do
+    tag=${v%%:*}; sets=""
+    for kv in ${v#*:}; do sets="$sets --set $kv"; done
+    say "== the paper's timing case as a validation: $tag ($sets)"
+    rm -rf /tmp/pv
+    $S validate $V $sets --out /tmp/pv 2>&1 | tail -3 | tee -a "$L"
+    cp /tmp/pv/validation.json "$OUT/paper-case-$tag.json" 2>/dev/null
+    cp /tmp/pv/diagnostics.csv "$OUT/paper-case-$tag-diagnostics.csv" 2>/dev/null
+    summ /tmp/pv "validate $tag" 2>/dev/null | tee -a "$L"
+  done
+}

@@ -18,12 +18,6 @@ for v in 'density="summation"' 'density_resum=32' 'density_resum=0' 'density="su
   $S run $BASE --set 'density="continuity"' --set "$v" --out /tmp/p  # a later --set wins
   summ /tmp/p "paper $v" | tee -a "$L"
 done
-V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=512 --set time.dt=2.5e-5 --set time.steady_tol=0 --set output.vtk=false --set eos.background_pressure=1 --set density=\"continuity\""
-for c in 10 20; do
-  say "== the paper's timing case as a validation: continuity re-summed every 32, p_b 1 Pa, c $c m/s"
-  $S validate $V --set eos.sound_speed=$c --out /tmp/pc$c 2>&1 | tail -3 | tee -a "$L"
-  cp /tmp/pc$c/validation.json "$OUT/paper-case-pb1-c$c-continuity.json" 2>/dev/null
-  cp /tmp/pc$c/diagnostics.csv "$OUT/paper-case-pb1-c$c-continuity-diagnostics.csv"
-  summ /tmp/pc$c "validate c=$c" 2>/dev/null | tee -a "$L"
-done
+paper_case_variants 'continuity-pb1-c10:density="continuity" eos.background_pressure=1 eos.sound_speed=10' \
+  'continuity-pb1-c20:density="continuity" eos.background_pressure=1 eos.sound_speed=20'
 say "done"

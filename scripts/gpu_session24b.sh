@@ -10,16 +10,6 @@
 set -u -o pipefail
 LOG=log-b.txt . "$(dirname "$0")/gpu_env.sh"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
-V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=512 --set time.dt=2.5e-5 --set time.steady_tol=0 --set output.vtk=false"
-for v in "shift6:particles.shifting=6" "shift2:particles.shifting=2" \
-         "pb1-c20:eos.background_pressure=1 eos.sound_speed=20" "pb4:eos.background_pressure=4"; do
-  tag=${v%%:*}; sets=""
-  for kv in ${v#*:}; do sets="$sets --set $kv"; done
-  say "== the paper's timing case as a validation: summation, $tag ($sets)"
-  rm -rf /tmp/ps
-  $S validate $V $sets --out /tmp/ps 2>&1 | tail -3 | tee -a "$L"
-  cp /tmp/ps/validation.json "$OUT/paper-case-$tag-summation.json" 2>/dev/null
-  cp /tmp/ps/diagnostics.csv "$OUT/paper-case-$tag-summation-diagnostics.csv"
-  summ /tmp/ps "validate summation $tag" 2>/dev/null | tee -a "$L"
-done
+paper_case_variants 'summation-shift6:particles.shifting=6' 'summation-shift2:particles.shifting=2' \
+  'summation-pb1-c20:eos.background_pressure=1 eos.sound_speed=20' 'summation-pb4:eos.background_pressure=4'
 say "done"

@@ -19,16 +19,7 @@ for v in 'density="summation"' 'density_resum=32' 'density_resum=0'; do
   $S run $BASE --set 'density="continuity"' --set "$v" --out /tmp/p  # a later --set wins
   summ /tmp/p "paper $v" | tee -a "$L"
 done
-V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=512 --set time.dt=2.5e-5 --set time.steady_tol=0 --set output.vtk=false"
-for v in 'continuity-pb1:density="continuity" eos.background_pressure=1' 'summation-shift6:particles.shifting=6' \
-         'continuity-pb1-c20:density="continuity" eos.background_pressure=1 eos.sound_speed=20'; do
-  tag=${v%%:*}; sets=""
-  for kv in ${v#*:}; do sets="$sets --set $kv"; done
-  say "== the paper's timing case as a validation: $tag ($sets)"
-  rm -rf /tmp/pv
-  $S validate $V $sets --out /tmp/pv 2>&1 | tail -3 | tee -a "$L"
-  cp /tmp/pv/validation.json "$OUT/paper-case-$tag.json" 2>/dev/null
-  cp /tmp/pv/diagnostics.csv "$OUT/paper-case-$tag-diagnostics.csv"
-  summ /tmp/pv "validate $tag" 2>/dev/null | tee -a "$L"
-done
+paper_case_variants 'continuity-pb1:density="continuity" eos.background_pressure=1' \
+  'summation-shift6:particles.shifting=6' \
+  'continuity-pb1-c20:density="continuity" eos.background_pressure=1 eos.sound_speed=20'
 say "done"

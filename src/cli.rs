@@ -999,17 +999,17 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
     }
     let mut rows: Vec<Rung> = Vec::new();
     for c in &configs {
-        let (choice, bs, density, vsets, tag) = (&c.backend, &c.block, &c.density, &c.sets, &c.label);
+        let tag = &c.label;
         for &n in &a.ladder {
             let mut sub = a.clone();
             sub.ladder.clear();
             sub.densities.clear();
             sub.variants.clear();
-            sub.common.backend = *choice;
-            sub.common.block_size = *bs;
-            sub.sets.extend(vsets.iter().cloned());
+            sub.common.backend = c.backend;
+            sub.common.block_size = c.block;
+            sub.sets.extend(c.sets.iter().cloned());
             sub.sets.push(format!("particles.resolution={n}"));
-            if let Some(d) = density {
+            if let Some(d) = c.density {
                 sub.sets.push(format!("density={d:?}"));
             }
             let dir = if configs.len() > 1 {
@@ -1043,7 +1043,12 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                     rms_v: f64::NAN,
                     wall: started.elapsed().as_secs_f64(),
                     steps: f.step as f64,
-                    label: if configs.len() > 1 { tag.clone() } else { format!("{choice:?}").to_lowercase() },
+                    // as a record's backend kind: the backend `auto` ran on
+                    label: if configs.len() > 1 {
+                        tag.clone()
+                    } else {
+                        format!("{:?}", c.backend.resolve()).to_lowercase()
+                    },
                     stopped: Some(why),
                 });
                 continue;
@@ -1070,8 +1075,8 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
         }
     }
     let err = |r: &Rung| 0.5 * (r.rms_u + r.rms_v);
-    // the order and the charts are of the rungs that ran to their end
-    // the convergence chart and the order: the first configuration with a rung that ran
+    // the order and the charts are of the rungs that ran to their end; the convergence chart
+    // and the order are of the first configuration with such a rung
     let ran = rows.iter().find(|r| r.stopped.is_none()).map_or(rows[0].label.clone(), |r| r.label.clone());
     let first: Vec<&Rung> = rows.iter().filter(|r| r.label == ran && r.stopped.is_none()).collect();
     let xs: Vec<f64> = first.iter().map(|r| (r.n as f64).ln()).collect();

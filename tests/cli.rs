@@ -240,36 +240,33 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert_eq!(read(&a.join("diagnostics.csv")), read(&b.join("diagnostics.csv")), "diagnostics bit for bit");
 }
 
+/// `sphgpu validate cavity-re100 --backend cpu -q` with `args` into a fresh folder: the folder,
+/// the output, and the lines of its ladder.csv.
+fn cavity_ladder(tag: &str, args: &[&str]) -> (TempDir, Output, Vec<String>) {
+    let dir = TempDir::new(tag);
+    let out = dir.path().to_str().unwrap().to_string();
+    let mut all = vec!["validate", "cavity-re100", "--backend", "cpu", "-q", "--out", &out];
+    all.extend_from_slice(args);
+    let o = sphgpu(&all);
+    let csv = read(&dir.path().join("ladder.csv"));
+    (dir, o, csv.lines().map(String::from).collect())
+}
+
 /// A cavity ladder whose fine rung the watchdog stops (sound speed 1.2 m/s for a lid of 1 m/s:
 /// the density deviates 23% at 24 across after 7 steps, while 16 across runs its 0.15 s) keeps
 /// the coarse rung's errors, writes the stopped rung as a row with its reason, and exits
 /// non-zero naming it.
 #[test]
 fn ladder_records_a_rung_the_watchdog_stopped_and_goes_on() {
-    let dir = TempDir::new("ladder-stop");
-    let out = dir.path().to_str().unwrap();
-    let o = sphgpu(&[
-        "validate",
-        "cavity-re100",
-        "--backend",
-        "cpu",
-        "-q",
-        "--ladder",
-        "24,16",
-        "--set",
-        "eos.sound_speed=1.2",
-        "--set",
-        "time.t_end=0.15",
-        "--out",
-        out,
-    ]);
+    let (dir, o, rows) = cavity_ladder(
+        "ladder-stop",
+        &["--ladder", "24,16", "--set", "eos.sound_speed=1.2", "--set", "time.t_end=0.15"],
+    );
     assert!(!o.status.success(), "a stopped rung must fail the ladder");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("1 of 2 rungs stopped before their end (24 across on cpu)"), "stderr: {err}");
-    let csv = read(&dir.path().join("ladder.csv"));
-    let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows[0], "resolution,rms_u,rms_v,wall_s,steps,configuration,stopped");
-    assert_eq!(rows.len(), 3, "{csv}");
+    assert_eq!(rows.len(), 3, "{rows:?}");
     // the stopped rung ran first: the ladder went on to the next
     assert!(
         rows[1].starts_with("24,NaN,NaN,")
@@ -290,31 +287,23 @@ fn ladder_records_a_rung_the_watchdog_stopped_and_goes_on() {
 /// at 16 across (density deviation at t = 0.2 s) while the plain variant runs its 0.25 s.
 #[test]
 fn ladder_variants_apply_their_overrides() {
-    let dir = TempDir::new("ladder-variant");
-    let out = dir.path().to_str().unwrap();
-    let o = sphgpu(&[
-        "validate",
-        "cavity-re100",
-        "--backend",
-        "cpu",
-        "-q",
-        "--ladder",
-        "16",
-        "--set",
-        "time.t_end=0.25",
-        "--variant",
-        "plain:",
-        "--variant",
-        "soft:eos.sound_speed=1.2;eos.gamma=7",
-        "--out",
-        out,
-    ]);
+    let (dir, o, rows) = cavity_ladder(
+        "ladder-variant",
+        &[
+            "--ladder",
+            "16",
+            "--set",
+            "time.t_end=0.25",
+            "--variant",
+            "plain:",
+            "--variant",
+            "soft:eos.sound_speed=1.2;eos.gamma=7",
+        ],
+    );
     assert!(!o.status.success(), "the soft variant's stop must fail the ladder");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("1 of 2 rungs stopped before their end (16 across on cpu soft)"), "stderr: {err}");
-    let csv = read(&dir.path().join("ladder.csv"));
-    let rows: Vec<&str> = csv.lines().collect();
-    assert_eq!(rows.len(), 3, "{csv}");
+    assert_eq!(rows.len(), 3, "{rows:?}");
     assert!(rows[1].starts_with("16,") && rows[1].ends_with(",cpu plain,\"\""), "{}", rows[1]);
     assert!(rows[2].ends_with(",cpu soft,\"stopped at t = 0.200 s after 10 steps: density deviation\""), "{}", rows[2]);
     assert!(dir.path().join("n16_cpu_plain").join("validation.json").exists());
