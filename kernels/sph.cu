@@ -201,10 +201,10 @@ extern "C" __global__ void curvature_3d(ST_ARGS) {
     curvature<3>(P, x, cell_start, pterm, phase, gc, kappa, cfrac, depth, tpp);
 }
 
-// FULL = false: the single-phase body (no phase ids, CSF or shifting), chosen by the host for
-// scenes without them; the extra accumulators and loads of the full body cost registers
-// (forces_2d: 85 unbounded) even when their branches are never taken.
-template <int D, bool FULL, bool PER>
+// FULL = false: the single-phase body (no phase ids or CSF; shifting only with SHIFT), chosen by
+// the host for scenes without them; the extra accumulators and loads of the full body cost
+// registers (forces_2d: 85 unbounded) even when their branches are never taken.
+template <int D, bool FULL, bool SHIFT, bool PER>
 __device__ void forces(const Params& P, const float* const* x, const float* const* v,
                        const unsigned* __restrict__ cell_start, const float2* __restrict__ pterm, float* const* acc,
                        float* const* vout, StepState* st, const StepLimits& L, const unsigned* __restrict__ phase,
@@ -217,7 +217,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     // continuity density: d sigma_i/dt = sum_j f_ij (v_i - v_j') . r_ij, v_j' the mirror of v_j
     // for an image (the rate of the summation with its images), then sigma += dt rate; plain
     // bodies only (the scene check allows it with one phase and no shifting)
-    bool cont = !FULL && dsig_out != nullptr;
+    bool cont = !FULL && !SHIFT && dsig_out != nullptr;
     float rate = 0.0f;
     float ai[D], grad_c[D], grad_cw[D];
 #pragma unroll
@@ -232,7 +232,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     }
     // CSF only where the curvature is set (reliable normal); uniform across the tpp lanes of i
     bool csf = FULL && kappa != nullptr && i < P.n && kappa[i] != 0.0f;
-    bool shifting = FULL && shift[0] != nullptr;
+    bool shifting = (FULL || SHIFT) && shift[0] != nullptr;
     float vi[D] = {};
     if (active) {
         float xi[D];
@@ -413,9 +413,10 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         const float *__restrict__ sigma, const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2,     \
         float *__restrict__ sig_out, float *__restrict__ dsig_out, unsigned tpp
 
-// Four bodies per dimension, chosen by the host from the scene: forces_* (everything),
-// forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting) and
-// forces_plain_box_* (both). Registers on sm_90 (ptxas, unbounded) 2D / 3D: 85 / 92; box 75 / 84;
+// Six bodies per dimension, chosen by the host from the scene: forces_* (everything),
+// forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting),
+// forces_plain_box_* (both), and forces_shift_* / forces_shift_box_* (one phase, no CSF, with
+// shifting). Registers on sm_90 (ptxas, unbounded) 2D / 3D: 85 / 92; box 75 / 84;
 // plain 71 / 84; plain box 60 / 70: the unused branches cost registers even when never taken.
 // The plain box bodies made the paper case 0.2149 ms/step against 0.2658 with the full ones
 // (H100, same call; docs/performance.md).
@@ -425,32 +426,38 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
 #ifndef FORCES_2D_MAXNREG
 #define FORCES_2D_MAXNREG 64
 #endif
-#define FORCE_ENTRY(DIM, FULLB, PER)                                                              \
+#define FORCE_ENTRY(DIM, FULLB, SHIFTB, PER)                                                      \
     {                                                                                             \
         const float* x[3] = {x0, x1, x2};                                                         \
         const float* v[3] = {v0, v1, v2};                                                         \
         float* a[3] = {a0, a1, a2};                                                               \
         float* vo[3] = {vo0, vo1, vo2};                                                           \
         float* sh[3] = {sh0, sh1, sh2};                                                           \
-        forces<DIM, FULLB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, sig_out, dsig_out, tpp); \
+        forces<DIM, FULLB, SHIFTB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, sig_out, dsig_out, tpp); \
     }
-extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) FORCE_ENTRY(2, true, true)
-extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_box_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false)
+extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false, true)
+extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_box_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false, false)
 // experiment switch: -DFORCES_PLAIN_BOX_2D_MAXNREG=N caps the single-phase box body in 2D
 #ifdef FORCES_PLAIN_BOX_2D_MAXNREG
 #define PLAIN_BOX_2D_BOUNDS __maxnreg__(FORCES_PLAIN_BOX_2D_MAXNREG)
 #else
 #define PLAIN_BOX_2D_BOUNDS
 #endif
-extern "C" __global__ void forces_plain_2d(FORCE_ARGS) FORCE_ENTRY(2, false, true)
-extern "C" __global__ void PLAIN_BOX_2D_BOUNDS forces_plain_box_2d(FORCE_ARGS) FORCE_ENTRY(2, false, false)
-extern "C" __global__ void forces_3d(FORCE_ARGS) FORCE_ENTRY(3, true, true)
-extern "C" __global__ void forces_box_3d(FORCE_ARGS) FORCE_ENTRY(3, true, false)
+extern "C" __global__ void forces_plain_2d(FORCE_ARGS) FORCE_ENTRY(2, false, false, true)
+extern "C" __global__ void PLAIN_BOX_2D_BOUNDS forces_plain_box_2d(FORCE_ARGS) FORCE_ENTRY(2, false, false, false)
+extern "C" __global__ void forces_3d(FORCE_ARGS) FORCE_ENTRY(3, true, false, true)
+extern "C" __global__ void forces_box_3d(FORCE_ARGS) FORCE_ENTRY(3, true, false, false)
 // The single-phase box body in 3D is capped at FORCES_PLAIN_BOX_3D_MAXNREG = 64 registers (70
 // unbounded, no spills at 64): 16.8M particles, h/dr 2 / 1.3: 283 / 703 M particle-steps/s
 // against 276 / 680 unbounded (H100, same call, scripts/gpu_session13.sh).
 #ifndef FORCES_PLAIN_BOX_3D_MAXNREG
 #define FORCES_PLAIN_BOX_3D_MAXNREG 64
 #endif
-extern "C" __global__ void forces_plain_3d(FORCE_ARGS) FORCE_ENTRY(3, false, true)
-extern "C" __global__ void __maxnreg__(FORCES_PLAIN_BOX_3D_MAXNREG) forces_plain_box_3d(FORCE_ARGS) FORCE_ENTRY(3, false, false)
+extern "C" __global__ void forces_plain_3d(FORCE_ARGS) FORCE_ENTRY(3, false, false, true)
+extern "C" __global__ void __maxnreg__(FORCES_PLAIN_BOX_3D_MAXNREG) forces_plain_box_3d(FORCE_ARGS) FORCE_ENTRY(3, false, false, false)
+// forces_shift_*: the single-phase body with particle shifting (the grad C sum and the shift
+// write of the full body, without its phase ids and CSF)
+extern "C" __global__ void forces_shift_2d(FORCE_ARGS) FORCE_ENTRY(2, false, true, true)
+extern "C" __global__ void forces_shift_box_2d(FORCE_ARGS) FORCE_ENTRY(2, false, true, false)
+extern "C" __global__ void forces_shift_3d(FORCE_ARGS) FORCE_ENTRY(3, false, true, true)
+extern "C" __global__ void forces_shift_box_3d(FORCE_ARGS) FORCE_ENTRY(3, false, true, false)

@@ -87,10 +87,12 @@ fn every_scene_kind_finds_its_density_and_force_kernels() {
                 }
                 let plain = nphase == 1 && st == 0.0 && shift == 0.0;
                 assert_eq!(forces.contains("_plain"), plain, "{forces}");
+                // one phase with shifting: the single-phase body with the grad C sum
+                assert_eq!(forces.contains("_shift"), nphase == 1 && shift > 0.0, "{forces}");
                 assert_eq!(forces.contains("_box") && dens.contains("_box"), periodic == 0, "{forces} {dens}");
                 seen.insert(forces);
             }
         }
     }
-    assert_eq!(seen.len(), 8, "{seen:?}");
+    assert_eq!(seen.len(), 12, "{seen:?}");
 }

@@ -111,6 +111,32 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
+/// Particle shifting in a single-phase box (the CUDA backend runs the single-phase body with the
+/// grad C sum, `forces_shift_box_2d`, not the general body): the bounds of the summation above
+/// with one thread per particle; and the shifting must move the GPU's particles as it moves the
+/// CPU's, against the same scene without it after 100 steps, within 25%.
+#[test]
+fn cpu_and_cuda_agree_with_particle_shifting() {
+    if common::backend(BackendChoice::Cuda).is_none() {
+        return;
+    }
+    let base = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
+    let scene = base.with_overrides(&["particles.shifting=6".into()]).unwrap();
+    let steps = [1u64, 10, 1000];
+    let c = run(BackendChoice::Cpu, &scene, &steps, None);
+    let g = run(BackendChoice::Cuda, &scene, &steps, Some(1));
+    let mut failures = compare("shifting parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)]);
+    // after 100 steps (1.1e-4 on the CPU; after 10 only 2.8e-7, a few float32 roundings)
+    let both = |sc: &Scene| (run(BackendChoice::Cpu, sc, &[100], None), run(BackendChoice::Cuda, sc, &[100], Some(1)));
+    let ((cs, gs), (c100, g100)) = (both(&base), both(&scene));
+    let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].pos, &c100[0].pos), rel_l2(&gs[0].pos, &g100[0].pos));
+    eprintln!("shifting vs none after 100 steps: positions moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");
+    if !(moved_cpu > 1e-5 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25) {
+        failures.push(format!("shifting moves the CPU's positions by {moved_cpu:.3e}, the GPU's by {moved_gpu:.3e}"));
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
 /// The default small-N configuration (neighbours split over up to 32 threads per particle, then
 /// a tree sum): a different summation order, so a looser one-step bound.
 #[test]

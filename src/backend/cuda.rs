@@ -477,18 +477,24 @@ fn fname(base: &str, dim: usize) -> String {
 }
 
 /// The density and force kernels a scene needs (kernels/sph.cu): `_plain` without phases, CSF
-/// and shifting, `_box` without a periodic axis. The leaner bodies use fewer registers
-/// (forces, 2D: 60 against 85 unbounded), so a scene runs only the physics it has.
+/// and shifting, `_shift` without phases and CSF but with shifting, `_box` without a periodic
+/// axis. The leaner bodies use fewer registers (forces, 2D: 60 against 85 unbounded), so a scene
+/// runs only the physics it has.
 /// Experiment switch SPHGPU_BODY=full: the full bodies whatever the scene (docs/performance.md).
 pub fn body_kernels(p: &Params) -> (String, String) {
     let d = p.dim as usize;
     // the continuity density is summed by the plain bodies only (the scene check keeps it to
     // one phase without shifting), so the experiment switch does not apply to it
     let full = p.density_form == 0 && std::env::var("SPHGPU_BODY").is_ok_and(|v| v == "full");
-    let plain = !full && p.nphase <= 1 && p.st_coef <= 0.0 && p.shift_a <= 0.0;
+    let one_phase = !full && p.nphase <= 1 && p.st_coef <= 0.0;
+    let body = match (one_phase, p.shift_a > 0.0) {
+        (true, false) => "_plain",
+        (true, true) => "_shift",
+        (false, _) => "",
+    };
     let bx = if !full && p.periodic == 0 { "_box" } else { "" };
     let density = fname(&format!("density{bx}"), d);
-    let forces = fname(&format!("forces{}{bx}", if plain { "_plain" } else { "" }), d);
+    let forces = fname(&format!("forces{body}{bx}"), d);
     (density, forces)
 }
 
