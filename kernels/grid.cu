@@ -60,7 +60,9 @@ extern "C" __global__ void cell_rank(const unsigned* keys, unsigned n, const uns
 
 // Continuity density (density = "continuity"; null pointers otherwise): the reorder also carries
 // sigma into the new order (the force pass corrects it there) and writes the pressure of the
-// predicted sigma* = sigma + dt dsig, which the force pass reads (no density pass).
+// predicted sigma* = sigma + dt dsig, which the force pass reads (no density pass). With
+// shifting it also carries the shift the drift just applied (sh_in, old order) into sh_out (new
+// order), whose density change the force pass adds; sh_in[0] is null otherwise.
 struct Continuity {
     const float* sg_in;
     const float* ds_in;
@@ -68,12 +70,19 @@ struct Continuity {
     float* pres;
     float2* pterm;
     const StepState* st;
+    const float* sh_in[3];
+    float* sh_out[3];
 };
 
+template <int D>
 __device__ __forceinline__ void continuity_reorder(const Params& P, const Continuity& C, unsigned src, unsigned dst) {
     float sg = C.sg_in[src], ds = C.ds_in[src];
     C.sg_out[dst] = sg;
     write_pressure(P, 0u, sg + (float)C.st->dt * ds, dst, C.pres, C.pterm);
+    if (C.sh_in[0]) {
+#pragma unroll
+        for (int k = 0; k < D; ++k) C.sh_out[k][dst] = C.sh_in[k][src];
+    }
 }
 
 // The paper's cell-range kernel, with CSR offsets: each thread stages its sorted hash in shared
@@ -107,7 +116,7 @@ __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const 
     }
     id_out[i] = id_in[j];
     if (ph_in) ph_out[i] = ph_in[j];  // multiphase scenes only
-    if (C.sg_in) continuity_reorder(P, C, j, i);
+    if (C.sg_in) continuity_reorder<D>(P, C, j, i);
 }
 
 // The alternative to the paper's kernel: the scan's offsets already are the cell table, so each
@@ -128,12 +137,14 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
     }
     id_out[dst] = id_in[i];
     if (ph_in) ph_out[dst] = ph_in[i];
-    if (C.sg_in) continuity_reorder(P, C, i, dst);
+    if (C.sg_in) continuity_reorder<D>(P, C, i, dst);
 }
 
-// The continuity density's arrays (all null with the summation density).
-#define CONT_ARGS                                                                                         \
-    const float *sg_in, const float *ds_in, float *sg_out, float *pres, float2 *pterm, const StepState *st
+// The continuity density's arrays (all null with the summation density; the shifts also without
+// shifting).
+#define CONT_ARGS                                                                                          \
+    const float *sg_in, const float *ds_in, float *sg_out, float *pres, float2 *pterm, const StepState *st, \
+        const float *shi0, const float *shi1, const float *shi2, float *sho0, float *sho1, float *sho2
 
 // The component pointers of a reorder's arguments as arrays (the _2d/_3d entry points).
 #define REORDER_ARRAYS                                    \
@@ -141,7 +152,7 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
     float* xo[3] = {xo0, xo1, xo2};                       \
     const float* vi[3] = {vi0, vi1, vi2};                 \
     float* vo[3] = {vo0, vo1, vo2};                       \
-    Continuity C = {sg_in, ds_in, sg_out, pres, pterm, st};
+    Continuity C = {sg_in, ds_in, sg_out, pres, pterm, st, {shi0, shi1, shi2}, {sho0, sho1, sho2}};
 
 #define CRO_ARGS                                                                                                   \
     const Params P, const unsigned *keys, const unsigned *offsets, const unsigned *bucket, const float *xi0,       \

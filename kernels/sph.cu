@@ -210,14 +210,18 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                        float* const* vout, StepState* st, const StepLimits& L, const unsigned* __restrict__ phase,
                        const float* __restrict__ sigma, const float* __restrict__ kappa,
                        float* const* shift, float* __restrict__ sig_out, float* __restrict__ dsig_out,
-                       unsigned tpp) {
+                       const float* const* shift_applied, unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     bool active = i < P.n;
     // continuity density: d sigma_i/dt = sum_j f_ij (v_i - v_j') . r_ij, v_j' the mirror of v_j
     // for an image (the rate of the summation with its images), then sigma += dt rate; plain
-    // bodies only (the scene check allows it with one phase and no shifting)
-    bool cont = !FULL && !SHIFT && dsig_out != nullptr;
+    // bodies only (the scene check allows it with one phase)
+    bool cont = !FULL && dsig_out != nullptr;
+    // with shifting (SHIFT bodies) the rate also carries the density change of the shift the
+    // drift applied, sum_j f_ij (s_i - s_j') . r_ij over the step (s_j' mirrored for an image,
+    // as a velocity); none in the first evaluation (dt = 0)
+    bool shrate = SHIFT && cont && shift_applied[0] != nullptr && st->dt > 0.0;
     float rate = 0.0f;
     float ai[D], grad_c[D], grad_cw[D];
 #pragma unroll
@@ -234,13 +238,17 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     bool csf = FULL && kappa != nullptr && i < P.n && kappa[i] != 0.0f;
     bool shifting = (FULL || SHIFT) && shift[0] != nullptr;
     float vi[D] = {};
+    float sai[D] = {};
+    float inv_dt = 0.0f;
     if (active) {
         float xi[D];
 #pragma unroll
         for (int k = 0; k < D; ++k) {
             xi[k] = x[k][i];
             vi[k] = v[k][i];
+            if (shrate) sai[k] = shift_applied[k][i];
         }
+        if (shrate) inv_dt = 1.0f / (float)st->dt;
         float inv_h = 1.0f / P.h;
         float2 ti = pterm[i];
         unsigned pi = phase_of(phase, i);
@@ -287,6 +295,13 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                 if (cont) vr_m += (vi[k] - (mirrors_axis(s, k) ? -vj : vj)) * r[k];
                 if (s) vj = twice_wall_vel(P, s, k) - vj;
                 vij[k] = vi[k] - vj;
+            }
+            if (shrate) {
+#pragma unroll
+                for (int k = 0; k < D; ++k) {
+                    float sj = __ldg(&shift_applied[k][j]);
+                    vr_m += (sai[k] - (mirrors_axis(s, k) ? -sj : sj)) * inv_dt * r[k];
+                }
             }
             if (cont) rate += f * vr_m;
             float visc_f = mu * (ti.y + tj.y) * f;
@@ -411,7 +426,8 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         const unsigned *__restrict__ cell_start, const float2 *__restrict__ pterm, float *a0, float *a1, float *a2, \
         float *vo0, float *vo1, float *vo2, StepState *st, const StepLimits L, const unsigned *__restrict__ phase, \
         const float *__restrict__ sigma, const float *__restrict__ kappa, float *sh0, float *sh1, float *sh2,     \
-        float *__restrict__ sig_out, float *__restrict__ dsig_out, unsigned tpp
+        float *__restrict__ sig_out, float *__restrict__ dsig_out, const float *sa0, const float *sa1,           \
+        const float *sa2, unsigned tpp
 
 // Six bodies per dimension, chosen by the host from the scene: forces_* (everything),
 // forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting),
@@ -433,7 +449,9 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float* a[3] = {a0, a1, a2};                                                               \
         float* vo[3] = {vo0, vo1, vo2};                                                           \
         float* sh[3] = {sh0, sh1, sh2};                                                           \
-        forces<DIM, FULLB, SHIFTB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, sig_out, dsig_out, tpp); \
+        const float* sa[3] = {sa0, sa1, sa2};                                                     \
+        forces<DIM, FULLB, SHIFTB, PER>(P, x, v, cell_start, pterm, a, vo, st, L, phase, sigma, kappa, sh, sig_out, \
+                                        dsig_out, sa, tpp);                                       \
     }
 extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false, true)
 extern "C" __global__ void __maxnreg__(FORCES_2D_MAXNREG) forces_box_2d(FORCE_ARGS) FORCE_ENTRY(2, true, false, false)

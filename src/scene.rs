@@ -668,12 +668,6 @@ impl Scene {
                 self.phases.len()
             );
         }
-        if self.density == "continuity" && self.particles.shifting > 0.0 {
-            bail!(
-                "density = \"continuity\" with particles.shifting = {}: a shifted particle would carry its density to a place it was not summed for; use one or the other",
-                self.particles.shifting
-            );
-        }
         if self.particles.shifting > 0.0 && self.phases.len() > 1 {
             bail!("particles.shifting with {} phases: shifting would move particles across the interface; use it in single-phase scenes", self.phases.len());
         }

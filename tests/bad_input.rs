@@ -208,10 +208,6 @@ const CLI_CASES: &[CliCase] = &[
         &["density = \"continuity\" with 2 phases: the continuity density is for single-phase scenes; use \"summation\" (Hu & Adams) for multiphase flow"],
     ),
     cli(
-        &["run", "--backend", "cpu", "-q", "--out", "{out}", "--set", "density=\"continuity\"", "--set", "particles.shifting=1", "--t-end", "0.01"],
-        &["density = \"continuity\" with particles.shifting = 1: a shifted particle would carry its density to a place it was not summed for; use one or the other"],
-    ),
-    cli(
         &["validate", "cavity-re100", "--densities", "summation,continuity", "--backend", "cpu", "-q", "--out", "{out}"],
         &["--densities applies to a cavity case with --ladder; for one run give --set 'density=\"continuity\"'"],
     ),

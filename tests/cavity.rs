@@ -67,10 +67,16 @@ per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
     let d = res.history.last().unwrap();
     assert!(d.t >= 9.999, "stopped early at t = {}", d.t);
     assert!(d.max_density_dev < 0.06, "max density deviation {}", d.max_density_dev);
-    // the continuity density against the summation of the same positions (a fresh CPU
-    // backend's initial evaluation) after 2000 steps (t = 1.4 L/U, the vortex spun up; the last
-    // re-summation was step 1984)
-    let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
+    let (gap, mean) = gap_to_summation(&scene, opts, "continuity");
+    assert!(mean < 5e-5, "mean gap to the summation density {mean:.3e}");
+    assert!(gap < 5e-3, "largest gap to the summation density {gap:.3e}");
+});
+
+/// The continuity density of `scene` against the summation of the same positions (a fresh CPU
+/// backend's initial evaluation) after 2000 steps (t = 1.4 L/U, the vortex spun up; the last
+/// re-summation was step 1984): the largest and the mean gap (rho0 = 1).
+fn gap_to_summation(scene: &Scene, opts: sphgpu::backend::BackendOptions, label: &str) -> (f32, f64) {
+    let mut be = sphgpu::solver::build(scene, &opts).unwrap();
     assert_eq!(be.advance(f64::INFINITY, 2000).unwrap(), 2000);
     let s = be.snapshot().unwrap().by_id();
     let set = sphgpu::setup::ParticleSet { dim: 2, pos: s.pos.clone(), vel: s.vel.clone(), phase: s.phase.clone() };
@@ -81,7 +87,19 @@ per_backend!(re100_with_the_continuity_density_matches_ghia, |opts| {
     let sum = sum_be.snapshot().unwrap().by_id();
     let gap = s.rho.iter().zip(&sum.rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     let mean = s.rho.iter().zip(&sum.rho).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / s.len() as f64;
-    eprintln!("continuity vs summation density at t = {:.3}: max gap {gap:.3e}, mean {mean:.3e} (rho0 = 1)", s.time);
+    eprintln!("{label} vs summation density at t = {:.3}: max gap {gap:.3e}, mean {mean:.3e} (rho0 = 1)", s.time);
+    (gap, mean)
+}
+
+// The continuity density with particle shifting: the rate also carries the density change of the
+// shift each drift applies, sum_j F_ij (s_i - s_j') . r_ij, so the evolved density stays the
+// summation of the shifted positions. Measured on the CPU backend, shifting A = 6, after 2000
+// steps: mean gap 7.0e-6, largest 1.4e-3 (without that term: 5.0e-4 and 2.2e-2, which fail both
+// bounds; the same bounds as without shifting above).
+per_backend!(continuity_density_with_shifting_stays_the_summation_density, |opts| {
+    let sets = ["density=\"continuity\"".into(), "particles.shifting=6".into()];
+    let scene = Scene::default_cavity().with_overrides(&sets).unwrap();
+    let (gap, mean) = gap_to_summation(&scene, opts, "continuity + shifting");
     assert!(mean < 5e-5, "mean gap to the summation density {mean:.3e}");
     assert!(gap < 5e-3, "largest gap to the summation density {gap:.3e}");
 });

@@ -66,6 +66,18 @@ fn resumed_cpu_run_with_the_continuity_density_is_bit_identical() {
     resumed_equals_uninterrupted(BackendChoice::Cpu, &["density=\"continuity\""], true);
 }
 
+/// The continuity density with shifting: the shift the last drift applied is not state (the
+/// sort carries it from the checkpointed shift each step), so a resumed run is still exact.
+#[test]
+fn resumed_cpu_run_with_the_continuity_density_and_shifting_is_bit_identical() {
+    resumed_equals_uninterrupted(BackendChoice::Cpu, &["density=\"continuity\"", "particles.shifting=6"], true);
+}
+
+#[test]
+fn resumed_gpu_run_with_the_continuity_density_and_shifting_matches_within_float_tolerance() {
+    resumed_equals_uninterrupted(BackendChoice::Cuda, &["density=\"continuity\"", "particles.shifting=6"], false);
+}
+
 #[test]
 fn resumed_gpu_run_with_the_continuity_density_matches_within_float_tolerance() {
     resumed_equals_uninterrupted(BackendChoice::Cuda, &["density=\"continuity\""], false);

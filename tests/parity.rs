@@ -137,6 +137,24 @@ fn cpu_and_cuda_agree_with_particle_shifting() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
+/// The continuity density with shifting (the rate also carries the density change of the
+/// shift the drift applied, read from the reorder's copy): the bounds of the summation above
+/// with one thread per particle.
+#[test]
+fn cpu_and_cuda_agree_with_the_continuity_density_and_shifting() {
+    if common::backend(BackendChoice::Cuda).is_none() {
+        return;
+    }
+    let sets = ["time.dt=5e-4".into(), "density=\"continuity\"".into(), "particles.shifting=6".into()];
+    let scene = Scene::default_cavity().with_overrides(&sets).unwrap();
+    let steps = [1u64, 10, 1000];
+    let c = run(BackendChoice::Cpu, &scene, &steps, None);
+    let g = run(BackendChoice::Cuda, &scene, &steps, Some(1));
+    let failures =
+        compare("continuity + shifting parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)]);
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
 /// The default small-N configuration (neighbours split over up to 32 threads per particle, then
 /// a tree sum): a different summation order, so a looser one-step bound.
 #[test]

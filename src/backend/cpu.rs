@@ -263,6 +263,9 @@ pub struct Cpu<const D: usize> {
     phase_tmp: Vec<u32>,
     /// Shift displacement of the next drift (particle shifting only; else empty).
     shift: Vec<[f32; D]>,
+    /// Continuity density with shifting: the displacement the last drift applied, in the sort's
+    /// order, whose density change the force pass adds to the rate (else empty).
+    shift_applied: Vec<[f32; D]>,
     /// Colour gradient grad c and curvature div n (surface tension only; else empty).
     gradc: Vec<[f32; D]>,
     kappa: Vec<f32>,
@@ -345,6 +348,11 @@ impl<const D: usize> Cpu<D> {
             phase,
             gradc: if st_on { vec![[0.0; D]; n] } else { Vec::new() },
             shift: if params.shift_a > 0.0 { vec![[0.0; D]; n] } else { Vec::new() },
+            shift_applied: if params.shift_a > 0.0 && params.density_form != 0 {
+                vec![[0.0; D]; n]
+            } else {
+                Vec::new()
+            },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
             cfrac: if st_on && params.st_at_interface != 0 { vec![0.0; n] } else { Vec::new() },
             depth_table: if st_on && params.st_at_interface != 0 {
@@ -398,6 +406,9 @@ impl<const D: usize> Cpu<D> {
         }
         if self.p.shift_a > 0.0 {
             self.shift.resize(n, [0.0; D]);
+            if self.p.density_form != 0 {
+                self.shift_applied.resize(n, [0.0; D]);
+            }
         }
         if self.p.density_form != 0 {
             self.dsig.resize(n, 0.0);
@@ -486,6 +497,16 @@ impl<const D: usize> Cpu<D> {
             std::mem::swap(&mut self.sigma, &mut self.pres);
             std::mem::swap(&mut self.dsig, &mut self.dsig_new);
         }
+        if !self.shift_applied.is_empty() {
+            // the shift the drift just applied, in the new order (read by the force pass for its
+            // density change; `shift` itself is rewritten there before the next drift reads it)
+            let (keys, sh) = (&self.keys, &self.shift);
+            self.shift_applied
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(k, t)| *t = sh[keys[k] as u32 as usize]);
+        }
         self.counters.sort += t0.elapsed();
     }
 
@@ -556,6 +577,12 @@ impl<const D: usize> Cpu<D> {
         let monaghan = p.visc_form == 1;
         let continuity = !self.dsig_new.is_empty();
         let dsig_ptr = SharedMut(self.dsig_new.as_mut_ptr());
+        // continuity density with shifting: the density change of the shift the last drift
+        // applied, sum_j F_ij (s_i - s_j') . r_ij (s_j' mirrored for an image, as a velocity),
+        // folded into the rate as that change over the step (the first evaluation has none)
+        let applied = &self.shift_applied;
+        let shift_rate = !applied.is_empty() && self.dt_last > 0.0;
+        let inv_dt = if shift_rate { 1.0 / self.dt_last as f32 } else { 0.0 };
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
             let mut grad_c = [0.0f32; D];
             // density-weighted colour gradient (Adami 2010 eq. 14-15), only where kappa_i != 0
@@ -613,6 +640,13 @@ impl<const D: usize> Cpu<D> {
                     for k in 0..D {
                         let vjk = if Params::mirrors_axis(s, k) { -vj[k] } else { vj[k] };
                         vr += (vi[k] - vjk) * r[k];
+                    }
+                    if shift_rate {
+                        let (si, sj) = (applied[i], applied[j]);
+                        for k in 0..D {
+                            let sjk = if Params::mirrors_axis(s, k) { -sj[k] } else { sj[k] };
+                            vr += (si[k] - sjk) * inv_dt * r[k];
+                        }
                     }
                     rate += f * vr;
                 }
@@ -1130,7 +1164,7 @@ impl<const D: usize> Backend for Cpu<D> {
                 + self.depth_table.len()
                 + self.dsig.len()
                 + self.dsig_new.len()) as u64
-            + 4 * d * (self.gradc.len() + self.shift.len()) as u64
+            + 4 * d * (self.gradc.len() + self.shift.len() + self.shift_applied.len()) as u64
             + 4 * self.cell_start.len() as u64
     }
 }

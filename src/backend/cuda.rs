@@ -341,6 +341,9 @@ struct Buffers {
     depth: Option<CudaSlice<f32>>,
     /// Particle-shifting displacement (shifting only).
     shift: Option<[CudaSlice<f32>; 3]>,
+    /// Continuity density with shifting: the displacement the last drift applied, in the step's
+    /// new order (the reorder's copy), whose density change the force pass adds to the rate.
+    shift_applied: Option<[CudaSlice<f32>; 3]>,
     /// `density = "continuity"` only: sigma^n in the step's new order (the reorder's copy;
     /// `sigma` holds the state, sigma^{n+1} after the force pass) and d sigma/dt of the last
     /// force pass (the predictor's, read by the reorder at the old index).
@@ -376,6 +379,8 @@ struct Ptrs {
     cfrac: u64,
     depth: u64,
     shift: [u64; 3],
+    /// 0 (null) unless continuity density and shifting.
+    shift_applied: [u64; 3],
     /// 0 (null) with the summation density.
     sig_step: u64,
     dsig: u64,
@@ -463,6 +468,9 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
     }
     if p.shift_a > 0.0 {
         words += n * d; // shifting displacement
+        if p.density_form != 0 {
+            words += n * d; // continuity: the shift the last drift applied
+        }
     }
     if p.density_form != 0 {
         words += 2 * n; // continuity: the step's copy of sigma, d sigma/dt
@@ -555,6 +563,11 @@ fn alloc_buffers(
             None
         },
         shift: if params.shift_a > 0.0 { Some(three("shifting displacement")?) } else { None },
+        shift_applied: if params.shift_a > 0.0 && params.density_form != 0 {
+            Some(three("applied shifting displacement")?)
+        } else {
+            None
+        },
         sig_step: if params.density_form != 0 { Some(a(n, "number density (step copy)")?) } else { None },
         dsig: if params.density_form != 0 { Some(a(n, "density rate")?) } else { None },
         keys: au(n, "sort keys")?,
@@ -589,6 +602,7 @@ fn ptrs_of(bufs: &Buffers, stream: &Arc<CudaStream>, dim: usize) -> Ptrs {
         cfrac: bufs.cfrac.as_ref().map_or(0, |b| ptr(b, s)),
         depth: bufs.depth.as_ref().map_or(0, |b| ptr(b, s)),
         shift: bufs.shift.as_ref().map_or([0; 3], p3),
+        shift_applied: bufs.shift_applied.as_ref().map_or([0; 3], p3),
         sig_step: bufs.sig_step.as_ref().map_or(0, |b| ptr(b, s)),
         dsig: bufs.dsig.as_ref().map_or(0, |b| ptr(b, s)),
         keys: ptr(&bufs.keys, s),
@@ -865,8 +879,17 @@ impl Cuda {
             }
         }
         l.arg(&pr.state);
+        // continuity density with shifting: the shift the drift applied, into the new order
+        let carry_shift = continuity && pr.shift_applied[0] != 0;
+        for k in 0..3 {
+            l.arg(if carry_shift { &pr.shift[k] } else { &null });
+        }
+        for k in 0..3 {
+            l.arg(if carry_shift { &pr.shift_applied[k] } else { &null });
+        }
         // SAFETY: n-element buffers (phase pointers null in single-phase scenes, never read then;
-        // the continuity pointers null with the summation density and in the initial step),
+        // the continuity pointers null with the summation density and in the initial step, the
+        // shift pointers also without shifting; only components k < dim are touched),
         // cell_start has ncell_total + 1 entries; dynamic shared
         // memory holds block + 1 hashes.
         let smem = if self.paper_cell_ranges { 4 * (b + 1) } else { 0 };
@@ -940,6 +963,10 @@ impl Cuda {
             l.arg(&pr.sigma).arg(&pr.dsig);
         } else {
             l.arg(&null).arg(&null);
+        }
+        // with shifting also the shift the drift applied (null otherwise)
+        for k in 0..3 {
+            l.arg(&pr.shift_applied[k]);
         }
         l.arg(&tpp);
         // SAFETY: as above; reads velocity buffer 1 and writes buffer 0, never the same; the
