@@ -10,6 +10,8 @@
 set -u -o pipefail
 LOG=log-b.txt . "$(dirname "$0")/gpu_env.sh"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
+# the single-phase body with shifting (session 9) against the CPU before it carries the runs below
+.gpu/parity --nocapture --test-threads 1 shifting 2>&1 | grep -E "parity|moved|test result|panicked|assert" | tee -a "$L"
 paper_case_variants 'summation-shift6:particles.shifting=6' 'summation-shift2:particles.shifting=2' \
   'summation-pb1-c20:eos.background_pressure=1 eos.sound_speed=20' 'summation-pb4:eos.background_pressure=4'
 say "done"
