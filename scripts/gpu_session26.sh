@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Session 10, one device call (<= ~560 s), the most decisive first, each part writing to $OUT as it
+# ends (what is there comes back if the call runs out of time). Folds in the unrun 25a / 24b / 24d:
+#  1. the CPU/GPU parity of the single-phase shifting body (7861c6e) and of the continuity
+#     density with shifting (2fc2024);
+#  2. the paper case's time per step (20,000 steps each): summation, continuity, continuity +
+#     shifting A = 6, summation + shifting A = 6 (the new body), summation again (baseline);
+#  2b. 3D at 1M particles, h/dr 1.3 (issue 9's 700 M/s): summation and the re-summed continuity;
+#  3. the whole paper case (512^2, dt 2.5e-5, 400,000 steps) as a validation: continuity +
+#     shifting A = 6 (issue 3's 60 s candidate), then summation + shifting A = 6 (issue 5's 512^2),
+#     then continuity + shifting + p_b 1 Pa, while time is left;
+#  4. the CUDA resume tests and the continuity/summation gap on the GPU.
+# Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
+set -u -o pipefail
+LOG=log-26.txt . "$(dirname "$0")/gpu_env.sh"
+left() { echo $(( ${BUDGET:-560} - ($(date +%s) - T0) )); }
+nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
+.gpu/parity --nocapture --test-threads 1 shifting 2>&1 | grep -E "parity|moved|test result|panicked|assert" | tee -a "$L"
+BASE="cases/cavity_re100.toml --backend cuda --set particles.resolution=512 --dt 2.5e-5 --set output.vtk=false --set time.steady_tol=0 --block-size 128 -q --t-end 0.5 --set output.interval=0.5"
+say "== paper case, 20000 steps"
+for v in sum cont cont-shift6 sum-shift6 sum; do
+  case $v in
+    sum) $S run $BASE --out /tmp/p ;;
+    cont) $S run $BASE --set 'density="continuity"' --out /tmp/p ;;
+    cont-shift6) $S run $BASE --set 'density="continuity"' --set particles.shifting=6 --out /tmp/p ;;
+    sum-shift6) $S run $BASE --set particles.shifting=6 --out /tmp/p ;;
+  esac
+  summ /tmp/p "paper $v" | tee -a "$L"
+done
+say "== bench: 3D 1,030,301 and 2D 4,194,304 particles, h/dr 2 / 1.3, summation / continuity (now re-summed every 32 steps)"
+for d in summation continuity; do
+  timeout 60 $S bench --backends cuda --dim 3 --sizes 1030301 --h-over-dr 2,1.3 --block-sizes 128 --density $d -q --out /tmp/b3-$d 2>&1 | tail -3 | sed "s/^/3d $d /" | tee -a "$L"
+  timeout 60 $S bench --backends cuda --sizes 4194304 --h-over-dr 2,1.3 --block-sizes 128 --density $d -q --out /tmp/b2-$d 2>&1 | tail -3 | sed "s/^/2d $d /" | tee -a "$L"
+  for f in /tmp/b3-$d/*.csv /tmp/b2-$d/*.csv; do cp "$f" "$OUT/v/$(basename "$(dirname "$f")")-$(basename "$f")" 2>/dev/null; done
+done
+for v in 'continuity-shift6:density="continuity" particles.shifting=6' \
+         'summation-shift6:particles.shifting=6' \
+         'continuity-shift6-pb1:density="continuity" particles.shifting=6 eos.background_pressure=1'; do
+  if [ "$(left)" -lt 150 ]; then say "skip ${v%%:*}: $(left) s left"; continue; fi
+  timeout -s INT "$(( $(left) - 40 ))" bash -c "$(declare -f paper_case_variants say summ); S=$S L=$L T0=$T0; paper_case_variants '$v'"
+done
+if [ "$(left)" -gt 60 ]; then
+  timeout "$(( $(left) - 20 ))" .gpu/checkpoint --test-threads 1 gpu 2>&1 | grep -E "^test |test result|panicked" | tee -a "$L"
+fi
+if [ "$(left)" -gt 40 ]; then
+  timeout "$(( $(left) - 10 ))" .gpu/cavity --test-threads 1 --nocapture shifting_stays_the_summation_density::cuda 2>&1 | grep -E "^test |test result|panicked|gap" | tee -a "$L"
+fi
+say "done"
