@@ -386,12 +386,16 @@ __device__ __forceinline__ void last_block_scan(unsigned* count, unsigned m, uns
 
 // ---- time-step control (the CPU backend's rules, on the device) ----
 
-// Shorten the step so that it lands on t_target; 0 once there (later steps are no-ops).
+// Shorten the step so that it lands on t_target; 0 once there (later steps are no-ops). A
+// remainder within 1e-6 of a step is the sum's rounding (after 12,000 steps of 2.5e-5 to an
+// output at 0.3 s, 2.9e-14 s): that step is stretched to land on the target instead of leaving
+// a sliver step (the CPU backend's rule, Cpu::advance).
 __device__ __forceinline__ void clip_dt(StepState* st, double dt_fixed) {
     double rem = st->t_target - st->t;
     double dt = st->dt_raw;
-    if (rem <= 1e-9 * dt) dt = 0.0;
-    else if (st->t + dt > st->t_target) dt = rem;
+    double tol = 1e-6 * dt;
+    if (rem <= tol) dt = 0.0;
+    else if (st->t + dt >= st->t_target - tol) dt = rem;
     else if (dt_fixed == 0.0 && st->t + 1.5 * dt > st->t_target) dt = 0.5 * rem;
     st->dt = dt;
 }

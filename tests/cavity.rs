@@ -103,3 +103,20 @@ per_backend!(continuity_density_with_shifting_stays_the_summation_density, |opts
     assert!(mean < 5e-5, "mean gap to the summation density {mean:.3e}");
     assert!(gap < 5e-3, "largest gap to the summation density {gap:.3e}");
 });
+
+// Output times land without sliver steps: 12,000 fixed steps of 2.5e-5 s sum to 0.3 s less
+// 2.9e-14 s in float64, which used to leave a step of 2.9e-14 s before the output at 0.3 s (the
+// paper case's 12,001st step on the H200; with the continuity density and shifting it blew the
+// run up). A remainder within 1e-6 of a step is now absorbed by the step before it.
+per_backend!(outputs_land_without_sliver_steps, |opts| {
+    let sets: Vec<String> = ["particles.resolution=16", "time.dt=2.5e-5"].map(String::from).into();
+    let scene = Scene::default_cavity().with_overrides(&sets).unwrap();
+    let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
+    let mut steps = 0;
+    for k in 1..=10 {
+        steps += be.advance(k as f64 * 0.03, u64::MAX).unwrap();
+    }
+    let t = be.time();
+    assert_eq!(steps, 12_000, "steps to t = {t:.17} s");
+    assert!((t - 0.3).abs() < 1e-15, "t = {t:.17}");
+});

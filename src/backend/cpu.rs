@@ -960,8 +960,9 @@ impl<const D: usize> Backend for Cpu<D> {
     }
     fn advance(&mut self, t_target: f64, max_steps: u64) -> Result<u64> {
         let mut taken = 0;
-        // a step shorter than 1e-9 of the step is rounding, not a step
-        while taken < max_steps && t_target - self.t > 1e-9 * self.dt_next {
+        // a remainder within 1e-6 of the step is the rounding of the summed steps, not a step:
+        // the step before it is stretched to land on the target (kernels/common.cuh, clip_dt)
+        while taken < max_steps && t_target - self.t > 1e-6 * self.dt_next {
             let mut dt = self.dt_next;
             if !(dt > 0.0 && dt.is_finite()) {
                 return Err(crate::solver::watchdog::RunFailure {
@@ -975,7 +976,7 @@ impl<const D: usize> Backend for Cpu<D> {
                 }
                 .into());
             }
-            if self.t + dt > t_target {
+            if self.t + dt >= t_target - 1e-6 * dt {
                 dt = t_target - self.t;
             } else if self.t + 1.5 * dt > t_target && self.st.dt_fixed == 0.0 {
                 // split the remainder into two even steps rather than one full and one sliver
