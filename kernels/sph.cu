@@ -218,11 +218,12 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     // for an image (the rate of the summation with its images), then sigma += dt rate; plain
     // bodies only (the scene check allows it with one phase)
     bool cont = !FULL && dsig_out != nullptr;
-    // with shifting (SHIFT bodies) the rate also carries the density change of the shift the
-    // drift applied, sum_j f_ij (s_i - s_j') . r_ij over the step (s_j' mirrored for an image,
-    // as a velocity); none in the first evaluation (dt = 0)
-    bool shrate = SHIFT && cont && shift_applied[0] != nullptr && st->dt > 0.0;
-    float rate = 0.0f;
+    // with shifting (SHIFT bodies) sigma also takes the density change of the shift the drift
+    // applied, sum_j f_ij (s_i - s_j') . r_ij (s_j' mirrored for an image, as a velocity), as an
+    // increment, not in the rate the next predictor reads (a full shift drifted in a short step
+    // would be a huge rate there); none in the first evaluation (dt = 0)
+    bool shinc = SHIFT && cont && shift_applied[0] != nullptr && st->dt > 0.0;
+    float rate = 0.0f, dshift = 0.0f;
     float ai[D], grad_c[D], grad_cw[D];
 #pragma unroll
     for (int k = 0; k < D; ++k) {
@@ -239,16 +240,14 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
     bool shifting = (FULL || SHIFT) && shift[0] != nullptr;
     float vi[D] = {};
     float sai[D] = {};
-    float inv_dt = 0.0f;
     if (active) {
         float xi[D];
 #pragma unroll
         for (int k = 0; k < D; ++k) {
             xi[k] = x[k][i];
             vi[k] = v[k][i];
-            if (shrate) sai[k] = shift_applied[k][i];
+            if (shinc) sai[k] = shift_applied[k][i];
         }
-        if (shrate) inv_dt = 1.0f / (float)st->dt;
         float inv_h = 1.0f / P.h;
         float2 ti = pterm[i];
         unsigned pi = phase_of(phase, i);
@@ -296,14 +295,16 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
                 if (s) vj = twice_wall_vel(P, s, k) - vj;
                 vij[k] = vi[k] - vj;
             }
-            if (shrate) {
+            if (cont) rate += f * vr_m;
+            if (shinc) {
+                float sr = 0.0f;
 #pragma unroll
                 for (int k = 0; k < D; ++k) {
                     float sj = __ldg(&shift_applied[k][j]);
-                    vr_m += (sai[k] - (mirrors_axis(s, k) ? -sj : sj)) * inv_dt * r[k];
+                    sr += (sai[k] - (mirrors_axis(s, k) ? -sj : sj)) * r[k];
                 }
+                dshift += f * sr;
             }
-            if (cont) rate += f * vr_m;
             float visc_f = mu * (ti.y + tj.y) * f;
             if (P.visc_form == 1u) {
                 // central-force form (Monaghan, Cleary & Gingold 2006): (d + 2) (v_ij . r_ij) r_ij
@@ -334,6 +335,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
 #pragma unroll
     for (int k = 0; k < D; ++k) ai[k] = group_sum(ai[k], tpp);
     if (cont) rate = group_sum(rate, tpp);
+    if (shinc) dshift = group_sum(dshift, tpp);
     if (shifting) {
 #pragma unroll
         for (int k = 0; k < D; ++k) grad_c[k] = group_sum(grad_c[k], tpp);
@@ -359,10 +361,10 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
         float inv_m = 1.0f / P.mass[pi];
         float dt = (float)st->dt;
         if (cont) {
-            // the corrector sigma^{n+1} = sigma^n + dt rate (the reorder's copy of sigma^n is
-            // `sigma`, which on a re-summation step already is the summation at the new
-            // positions; the state array sig_out is not read by this pass)
-            sig_out[i] = resum_step(P, st->steps) ? sigma[i] : sigma[i] + dt * rate;
+            // the corrector sigma^{n+1} = sigma^n + dt rate (+ the applied shift's change; the
+            // reorder's copy of sigma^n is `sigma`, which on a re-summation step already is the
+            // summation at the new positions; the state array sig_out is not read by this pass)
+            sig_out[i] = resum_step(P, st->steps) ? sigma[i] : sigma[i] + dt * rate + dshift;
             dsig_out[i] = rate;
         }
         if (shifting) {

@@ -91,17 +91,62 @@ fn gap_to_summation(scene: &Scene, opts: sphgpu::backend::BackendOptions, label:
     (gap, mean)
 }
 
-// The continuity density with particle shifting: the rate also carries the density change of the
-// shift each drift applies, sum_j F_ij (s_i - s_j') . r_ij, so the evolved density stays the
-// summation of the shifted positions. Measured on the CPU backend, shifting A = 6, after 2000
-// steps: mean gap 7.0e-6, largest 1.4e-3 (without that term: 5.0e-4 and 2.2e-2, which fail both
-// bounds; the same bounds as without shifting above).
+// The continuity density with particle shifting: sigma also takes the density change of the
+// shift each drift applies, sum_j F_ij (s_i - s_j') . r_ij (an increment, not part of the rate),
+// so the evolved density stays the summation of the shifted positions. Measured on the CPU
+// backend, shifting A = 6, after 2000 steps: mean gap 6.9e-6, largest 1.3e-3 (without that term:
+// 5.0e-4 and 2.2e-2, which fail both bounds; the same bounds as without shifting above).
 per_backend!(continuity_density_with_shifting_stays_the_summation_density, |opts| {
     let sets = ["density=\"continuity\"".into(), "particles.shifting=6".into()];
     let scene = Scene::default_cavity().with_overrides(&sets).unwrap();
     let (gap, mean) = gap_to_summation(&scene, opts, "continuity + shifting");
     assert!(mean < 5e-5, "mean gap to the summation density {mean:.3e}");
     assert!(gap < 5e-3, "largest gap to the summation density {gap:.3e}");
+});
+
+/// The flow of `scene` at t = `t` by id, reached in steps that land on an output every `every`
+/// seconds (`None`: in one stretch), and the number of steps taken.
+fn velocities_at(scene: &Scene, opts: &sphgpu::backend::BackendOptions, t: f64, every: Option<f64>) -> (Vec<f32>, u64) {
+    let mut be = sphgpu::solver::build(scene, opts).unwrap();
+    let mut steps = 0;
+    match every {
+        None => steps += be.advance(t, u64::MAX).unwrap(),
+        Some(e) => {
+            let k = (t / e).round() as u64;
+            for q in 1..=k {
+                steps += be.advance(q as f64 * e, u64::MAX).unwrap();
+            }
+        }
+    }
+    let s = be.snapshot().unwrap().by_id();
+    assert!((s.time - t).abs() < 1e-9, "ended at t = {}, not {t}", s.time);
+    (s.vel, steps)
+}
+
+// A step cut short by an output time: the shift its drift applies was sized for the step before
+// (A h |v| dt_last), so its density change divided by the short step is no rate. It is added to
+// sigma as an increment and kept out of the rate the next predictor reads; when it was folded
+// into the rate, a step of 2.9e-14 s (an output's rounding remainder) made that rate ~1e9 times
+// too large and the paper case (512^2, continuity + shifting) blew up at the next step on the
+// H200. Here: 64^2, fixed dt 5e-4, continuity density with shifting A = 6, outputs every
+// 1.02 dt (every other step 0.02 dt) against one stretch to the same t = 0.255 s. Measured on
+// the CPU backend: velocity difference (relative L2) 4.5e-3 with the increment, 3.6e11 (blown
+// up) with the shift's change in the rate. The bound, 2e-2, is what the partition itself may
+// cost: the summation with shifting differs by 2.0e-3 between the same two runs, the continuity
+// density without shifting by 1.8e-2 (its re-summation comes every 32 steps, not seconds).
+per_backend!(continuity_density_with_shifting_takes_short_steps, |opts| {
+    let sets: Vec<String> = ["density=\"continuity\"", "particles.shifting=6", "time.dt=5e-4"].map(String::from).into();
+    let scene = Scene::default_cavity().with_overrides(&sets).unwrap();
+    let t = 500.0 * 1.02 * 5e-4;
+    let (cut, n_cut) = velocities_at(&scene, &opts, t, Some(1.02 * 5e-4));
+    let (whole, n_whole) = velocities_at(&scene, &opts, t, None);
+    assert_eq!(n_cut, 1000, "outputs every 1.02 dt: a full and a 0.02 dt step each");
+    assert_eq!(n_whole, 510);
+    let num: f64 = cut.iter().zip(&whole).map(|(a, b)| ((a - b) as f64).powi(2)).sum();
+    let den: f64 = whole.iter().map(|b| (*b as f64).powi(2)).sum();
+    let rel = (num / den).sqrt();
+    eprintln!("continuity + shifting, outputs every 1.02 dt against none: velocity rel L2 {rel:.3e}");
+    assert!(rel.is_finite() && rel < 2e-2, "velocity difference {rel:.3e}");
 });
 
 // Output times land without sliver steps: 12,000 fixed steps of 2.5e-5 s sum to 0.3 s less

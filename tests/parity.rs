@@ -137,9 +137,14 @@ fn cpu_and_cuda_agree_with_particle_shifting() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
-/// The continuity density with shifting (the rate also carries the density change of the
-/// shift the drift applied, read from the reorder's copy): the bounds of the summation above
-/// with one thread per particle.
+/// The continuity density with shifting (sigma also takes the density change of the shift the
+/// drift applied, read from the reorder's copy, as an increment): the bounds of the summation
+/// above with one thread per particle after 1 and 10 steps (the densities agreed exactly there on
+/// the H200), and a density bound of 5e-4 after 1000: the evolved density is state that
+/// integrates the position differences through the shifts, where the summation recomputes it
+/// from the positions. H200, the previous form (the shift's change folded into the rate):
+/// velocity 9.2e-3, density 1.3e-4, positions 1.2e-4 after 1000 steps (the summation with
+/// shifting: 3.0e-3, 3.2e-5, 5.3e-5).
 #[test]
 fn cpu_and_cuda_agree_with_the_continuity_density_and_shifting() {
     if common::backend(BackendChoice::Cuda).is_none() {
@@ -151,7 +156,7 @@ fn cpu_and_cuda_agree_with_the_continuity_density_and_shifting() {
     let c = run(BackendChoice::Cpu, &scene, &steps, None);
     let g = run(BackendChoice::Cuda, &scene, &steps, Some(1));
     let failures =
-        compare("continuity + shifting parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)]);
+        compare("continuity + shifting parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 5e-4)]);
     assert!(failures.is_empty(), "{failures:?}");
 }
 

@@ -264,8 +264,10 @@ pub struct Cpu<const D: usize> {
     /// Shift displacement of the next drift (particle shifting only; else empty).
     shift: Vec<[f32; D]>,
     /// Continuity density with shifting: the displacement the last drift applied, in the sort's
-    /// order, whose density change the force pass adds to the rate (else empty).
+    /// order, and the density change it made, sum_j F_ij (s_i - s_j') . r_ij, which the closing
+    /// kick adds to sigma as an increment, not as a rate (else both empty).
     shift_applied: Vec<[f32; D]>,
+    dsig_shift: Vec<f32>,
     /// Colour gradient grad c and curvature div n (surface tension only; else empty).
     gradc: Vec<[f32; D]>,
     kappa: Vec<f32>,
@@ -353,6 +355,7 @@ impl<const D: usize> Cpu<D> {
             } else {
                 Vec::new()
             },
+            dsig_shift: if params.shift_a > 0.0 && params.density_form != 0 { vec![0.0; n] } else { Vec::new() },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
             cfrac: if st_on && params.st_at_interface != 0 { vec![0.0; n] } else { Vec::new() },
             depth_table: if st_on && params.st_at_interface != 0 {
@@ -408,6 +411,7 @@ impl<const D: usize> Cpu<D> {
             self.shift.resize(n, [0.0; D]);
             if self.p.density_form != 0 {
                 self.shift_applied.resize(n, [0.0; D]);
+                self.dsig_shift.resize(n, 0.0);
             }
         }
         if self.p.density_form != 0 {
@@ -579,10 +583,12 @@ impl<const D: usize> Cpu<D> {
         let dsig_ptr = SharedMut(self.dsig_new.as_mut_ptr());
         // continuity density with shifting: the density change of the shift the last drift
         // applied, sum_j F_ij (s_i - s_j') . r_ij (s_j' mirrored for an image, as a velocity),
-        // folded into the rate as that change over the step (the first evaluation has none)
+        // an increment the closing kick adds to sigma; not a rate, so that the next step's
+        // predictor never sees it divided by a step it was not made in (a full shift drifted
+        // in a short step would otherwise become a huge rate). The first evaluation has none.
         let applied = &self.shift_applied;
-        let shift_rate = !applied.is_empty() && self.dt_last > 0.0;
-        let inv_dt = if shift_rate { 1.0 / self.dt_last as f32 } else { 0.0 };
+        let shift_inc = !applied.is_empty() && self.dt_last > 0.0;
+        let dshift_ptr = SharedMut(self.dsig_shift.as_mut_ptr());
         self.a.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, ai)| {
             let mut grad_c = [0.0f32; D];
             // density-weighted colour gradient (Adami 2010 eq. 14-15), only where kappa_i != 0
@@ -595,6 +601,7 @@ impl<const D: usize> Cpu<D> {
             let xi = x[i];
             let mut acc = [0.0f32; D];
             let mut rate = 0.0f32; // continuity: d sigma_i/dt = sum_j f_ij v_ij . r_ij
+            let mut dshift = 0.0f32; // with shifting: the density change of the applied shift
             view.visit(i, |j, r, r2, s| {
                 let f = kernel::grad_factor(r2, inv_h, p.gfac);
                 let tj = pterm[j];
@@ -641,14 +648,16 @@ impl<const D: usize> Cpu<D> {
                         let vjk = if Params::mirrors_axis(s, k) { -vj[k] } else { vj[k] };
                         vr += (vi[k] - vjk) * r[k];
                     }
-                    if shift_rate {
+                    rate += f * vr;
+                    if shift_inc {
                         let (si, sj) = (applied[i], applied[j]);
+                        let mut sr = 0.0f32;
                         for k in 0..D {
                             let sjk = if Params::mirrors_axis(s, k) { -sj[k] } else { sj[k] };
-                            vr += (si[k] - sjk) * inv_dt * r[k];
+                            sr += (si[k] - sjk) * r[k];
                         }
+                        dshift += f * sr;
                     }
-                    rate += f * vr;
                 }
                 if monaghan {
                     // central-force form (Monaghan, Cleary & Gingold 2006): (d + 2) (v_ij . r_ij) r_ij
@@ -703,6 +712,10 @@ impl<const D: usize> Cpu<D> {
             if continuity {
                 // SAFETY: element i is written by the task that owns a[i] only.
                 unsafe { dsig_ptr.write(i, rate) };
+                if !applied.is_empty() {
+                    // SAFETY: as above (dsig_shift has n elements with continuity + shifting).
+                    unsafe { dshift_ptr.write(i, dshift) };
+                }
             }
             let inv_m = 1.0 / p.mass[pi];
             for k in 0..D {
@@ -895,11 +908,19 @@ impl<const D: usize> Cpu<D> {
         if !self.dsig.is_empty() {
             // a re-summation step's sigma already is the summation at the new positions
             if !self.resum_due() {
-                self.sigma
-                    .par_iter_mut()
-                    .zip(self.dsig_new.par_iter())
-                    .with_min_len(4096)
-                    .for_each(|(s, d)| *s += dt * d);
+                if self.dsig_shift.is_empty() {
+                    self.sigma
+                        .par_iter_mut()
+                        .zip(self.dsig_new.par_iter())
+                        .with_min_len(4096)
+                        .for_each(|(s, d)| *s += dt * d);
+                } else {
+                    // with shifting also the density change of the shift this step's drift applied
+                    (&mut self.sigma, &self.dsig_new, &self.dsig_shift)
+                        .into_par_iter()
+                        .with_min_len(4096)
+                        .for_each(|(s, d, ds)| *s = *s + dt * d + ds);
+                }
             }
             std::mem::swap(&mut self.dsig, &mut self.dsig_new);
         }
@@ -1164,7 +1185,8 @@ impl<const D: usize> Backend for Cpu<D> {
                 + self.cfrac.len()
                 + self.depth_table.len()
                 + self.dsig.len()
-                + self.dsig_new.len()) as u64
+                + self.dsig_new.len()
+                + self.dsig_shift.len()) as u64
             + 4 * d * (self.gradc.len() + self.shift.len() + self.shift_applied.len()) as u64
             + 4 * self.cell_start.len() as u64
     }
