@@ -40,7 +40,10 @@ struct StepState {
     unsigned crossings;
     unsigned tiles_done;   // last-block counters of the fused reductions (reset by the last block)
     unsigned blocks_done;
-    unsigned pad;
+    // continuity density: (steps + 1) mod 2^32 of the step whose density pass re-summed, set by
+    // that pass and read by the force pass, so the two agree whether or not the density kernel
+    // was launched that step (a step graph leaves it out of the steps that do not re-sum)
+    unsigned resum_mark;
 };
 
 // The initial evaluation (t = 0, before the first step): dt = 0 and no step counted yet.
@@ -53,6 +56,11 @@ __device__ __forceinline__ bool zero_step(const StepState* st) { return st->dt =
 // Continuity density: is the step being taken (st->steps + 1, counted from 1) a re-summation?
 __device__ __forceinline__ bool resum_step(const Params& P, unsigned long long steps) {
     return P.density_resum != 0u && (steps + 1ull) % P.density_resum == 0ull;
+}
+
+// Continuity density: did this step's density pass re-sum (it ran, and it was due)?
+__device__ __forceinline__ bool resummed(const StepState* st) {
+    return st->resum_mark == (unsigned)(st->steps + 1ull);
 }
 
 // The watchdog's reductions (kernels/diag.cu); mirrors DiagOut in src/backend/cuda.rs.

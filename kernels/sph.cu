@@ -17,13 +17,15 @@ __device__ __forceinline__ unsigned phase_of(const unsigned* __restrict__ phase,
 template <int D, bool PER>
 __device__ void density(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                         float* __restrict__ sigma, float* __restrict__ pres, float2* __restrict__ pterm,
-                        const unsigned* __restrict__ phase, const StepState* st, unsigned tpp) {
+                        const unsigned* __restrict__ phase, StepState* st, unsigned tpp) {
     // the continuity density sums only in the initial evaluation and on its re-summation steps,
     // and a zero-length step (nothing moved; the force pass writes nothing) sums nothing (a
     // uniform exit: the whole grid leaves)
     if (zero_step(st)) return;
     if (P.density_form != 0u && !initial_step(st) && !resum_step(P, st->steps)) return;
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
+    // a re-summation: tell the force pass (one thread; nothing else here reads the mark)
+    if (P.density_form != 0u && g == 0u && !initial_step(st)) st->resum_mark = (unsigned)(st->steps + 1ull);
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float sum = 0.0f;
     if (i < P.n) {
@@ -45,7 +47,7 @@ __device__ void density(const Params& P, const float* const* x, const unsigned* 
 #define DENSITY_ARGS                                                                                               \
     const Params P, const float *__restrict__ x0, const float *__restrict__ x1, const float *__restrict__ x2,      \
         const unsigned *__restrict__ cell_start, float *__restrict__ sigma, float *__restrict__ pres,             \
-        float2 *__restrict__ pterm, const unsigned *__restrict__ phase, const StepState *st, unsigned tpp
+        float2 *__restrict__ pterm, const unsigned *__restrict__ phase, StepState *st, unsigned tpp
 
 // density_*: any scene; density_box_*: no periodic axis (the seam handling compiled out)
 #define DENSITY_ENTRY(DIM, PER)                                         \
@@ -364,7 +366,7 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
             // the corrector sigma^{n+1} = sigma^n + dt rate (+ the applied shift's change; the
             // reorder's copy of sigma^n is `sigma`, which on a re-summation step already is the
             // summation at the new positions; the state array sig_out is not read by this pass)
-            sig_out[i] = resum_step(P, st->steps) ? sigma[i] : sigma[i] + dt * rate + dshift;
+            sig_out[i] = resummed(st) ? sigma[i] : sigma[i] + dt * rate + dshift;
             dsig_out[i] = rate;
         }
         if (shifting) {

@@ -79,7 +79,8 @@ fn cpu_and_cuda_agree_after_1_10_1000_steps() {
 /// step; the option must move the GPU's densities as it moves the CPU's (5.1e-6 rel L2 after 10
 /// steps on the CPU), within 25%. With `density_resum = 8`, after 7, 8 and 9 steps the densities
 /// must agree to 1e-7: a re-summation one step off on either side would differ by the ~1e-6 that
-/// separates the two forms after a few steps.
+/// separates the two forms after a few steps; the same after 3, 11 and 27 steps, where the GPU
+/// runs its 8-step graphs (the density kernel only in the re-summing step) from step 3 on.
 #[test]
 fn cpu_and_cuda_agree_with_the_continuity_density() {
     if common::backend(BackendChoice::Cuda).is_none() {
@@ -103,6 +104,17 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     let (c8, g8) = (run(BackendChoice::Cpu, &r8, &[7, 8, 9], None), run(BackendChoice::Cuda, &r8, &[7, 8, 9], Some(1)));
     // the density bound only (velocities as after 10 steps above)
     failures.extend(compare("continuity parity, re-summed every 8,", &c8, &g8, &[7, 8, 9], &[(1e-5, 1e-7); 3]));
+    // the GPU's step graphs aligned to the re-summation (8 steps, the density kernel launched on
+    // the re-summing one only), started off phase: 3 lone steps, then graphs from step 3
+    let (ca, ga) =
+        (run(BackendChoice::Cpu, &r8, &[3, 11, 27], None), run(BackendChoice::Cuda, &r8, &[3, 11, 27], Some(1)));
+    failures.extend(compare(
+        "continuity parity, aligned graphs from step 3,",
+        &ca,
+        &ga,
+        &[3, 11, 27],
+        &[(1e-5, 1e-7); 3],
+    ));
     let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].rho, &c[1].rho), rel_l2(&gs[0].rho, &g[1].rho));
     eprintln!("continuity vs summation after 10 steps: density moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");
     if !(moved_cpu > 1e-6 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25) {

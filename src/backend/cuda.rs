@@ -53,6 +53,10 @@ const FUSED_SCAN_CELLS: usize = 8192;
 /// Steps per captured CUDA graph (even, so a graph ends on the position buffer it starts from).
 const GRAPH_STEPS: u64 = 16;
 const _: () = assert!(GRAPH_STEPS % 2 == 0);
+/// The continuity density re-summed every R <= this many steps gets graphs of R (or 2R, to be
+/// even) steps aligned to the re-summation, with the density kernel launched only on the step
+/// that re-sums instead of on every step (where it would exit at once).
+const RESUM_GRAPH_MAX: u64 = 64;
 
 /// The watchdog's on-device reductions; mirrors `struct DiagOut` in kernels/diag.cu.
 #[repr(C)]
@@ -91,7 +95,8 @@ pub struct StepState {
     pub crossings: u32,
     pub tiles_done: u32,
     pub blocks_done: u32,
-    pub pad: u32,
+    /// Continuity density: (steps + 1) mod 2^32 of the last step whose density pass re-summed.
+    pub resum_mark: u32,
 }
 
 /// Mirrors `struct StepLimits` in kernels/common.cuh.
@@ -420,8 +425,9 @@ pub struct Cuda {
     /// The density and force kernels this scene runs (`body_kernels`).
     density_kernel: String,
     forces_kernel: String,
-    /// The GRAPH_STEPS-step graph for each starting position buffer.
-    graphs: HashMap<usize, cudarc::driver::CudaGraph>,
+    /// The step graph for each starting position buffer and, with the continuity density's
+    /// aligned graphs, each step count modulo the re-summation period (else 0).
+    graphs: HashMap<(usize, u64), cudarc::driver::CudaGraph>,
     profile: bool,
     counters: Counters,
     memory: u64,
@@ -744,7 +750,7 @@ impl Cuda {
         self.stream.synchronize().map_err(|e| drv(e, "uploading step state"))?;
         // dt = 0: kick-drift changes nothing, forces give a(0); finish_step counts no step. The
         // initial density is the summation with either density form.
-        self.enqueue_step(self.parity, None, true)?;
+        self.enqueue_step(self.parity, None, true, true)?;
         self.parity ^= 1;
         self.read_state()?;
         Ok(())
@@ -771,11 +777,14 @@ impl Cuda {
     /// Enqueue one whole step starting from position buffer `par`. With `events`, record an
     /// event after each stage (profiling).
     /// `initial`: the density by summation also with the continuity density (the first evaluation).
+    /// Enqueue one step. `density`: launch the density kernel (false only in an aligned graph's
+    /// steps that do not re-sum the continuity density, where it would exit at once).
     fn enqueue_step(
         &self,
         par: usize,
         mut events: Option<&mut Vec<cudarc::driver::CudaEvent>>,
         initial: bool,
+        density: bool,
     ) -> Result<()> {
         let d = self.dim;
         let q = 1 - par;
@@ -901,7 +910,7 @@ impl Cuda {
         let ggrid = (n as u64 * tpp as u64).div_ceil(b as u64) as u32;
         // sigma^n of this step in the new order
         let sig_now = if pr.sig_step != 0 { &pr.sig_step } else { &pr.sigma };
-        if !continuity || self.p.density_resum > 0 {
+        if !continuity || (self.p.density_resum > 0 && density) {
             // with the continuity density the kernel sums on its re-summation steps only
             // (decided on the device from the step count; the others leave at once)
             let f = self.f(&self.density_kernel);
@@ -981,13 +990,23 @@ impl Cuda {
         if count > 0 {
             self.grid_valid = true;
         }
+        // the continuity density re-summed every `resum` steps: graphs aligned to it
+        let resum = self.p.density_resum as u64;
+        let aligned = self.bufs.dsig.is_some() && resum > 1 && resum <= RESUM_GRAPH_MAX;
+        let len = if !aligned {
+            GRAPH_STEPS
+        } else if resum % 2 == 0 {
+            resum
+        } else {
+            2 * resum
+        };
         let mut left = count;
         while left > 0 {
-            if self.profile || left < GRAPH_STEPS {
+            if self.profile || left < len {
                 // a lone step (profiling; the last before an output; every step of an MPI rank,
                 // whose particle count changes each time): launched directly, no graph to capture
                 let mut ev = Vec::new();
-                self.enqueue_step(self.parity, self.profile.then_some(&mut ev), false)?;
+                self.enqueue_step(self.parity, self.profile.then_some(&mut ev), false, true)?;
                 if self.profile {
                     self.stream.synchronize().map_err(|e| drv(e, "a step"))?;
                     let ms = |a: usize, b: usize| -> Duration {
@@ -1005,16 +1024,20 @@ impl Cuda {
                 continue;
             }
             // GRAPH_STEPS steps in one graph per starting parity (an even count: the parity after
-            // it is the one before)
-            let key = self.parity;
+            // it is the one before); with the aligned re-summation graphs, `len` steps per parity
+            // and phase (the device's step count modulo R before the graph; host.steps is
+            // current at entry, and only the last graph before an output can hold zero steps)
+            let phase = if aligned { (self.host.steps + (count - left)) % resum } else { 0 };
+            let key = (self.parity, phase);
             if !self.graphs.contains_key(&key) {
                 self.stream
                     .begin_capture(cudarc::driver::sys::CUstreamCaptureMode::CU_STREAM_CAPTURE_MODE_THREAD_LOCAL)
                     .map_err(|e| drv(e, "beginning graph capture"))?;
                 let mut par = self.parity;
                 let mut r = Ok(());
-                for _ in 0..GRAPH_STEPS {
-                    r = r.and_then(|_| self.enqueue_step(par, None, false));
+                for k in 0..len {
+                    let density = !aligned || (phase + k + 1) % resum == 0;
+                    r = r.and_then(|_| self.enqueue_step(par, None, false, density));
                     par ^= 1;
                 }
                 let g = self
@@ -1026,7 +1049,7 @@ impl Cuda {
                 self.graphs.insert(key, g);
             }
             self.graphs[&key].launch().map_err(|e| drv(e, "launching the step graph"))?;
-            left -= GRAPH_STEPS;
+            left -= len;
         }
         Ok(())
     }
