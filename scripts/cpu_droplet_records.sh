@@ -25,6 +25,8 @@
 #          conditioned case (u0 x 3, viscosities / 4) with it at 40/60/80 across ->
 #          droplet-conditioning-interface-{40,60,80}-cpu.csv; the issue's case with it at 60/80/120
 #          -> droplet-interface-{60,80,120}-cpu.csv
+#   interface-high  (not in the default STAGES, 55 minutes beside other runs) the conditioned case
+#          with the curvature at the interface at 120 across -> droplet-conditioning-interface-120-cpu.csv
 #   resolution  `sphgpu validate droplet --backend cpu --resolution N --periods 2.5 --sigma 1`
 #          at 40/60/80, with the case file's viscous_term = "monaghan" and with "laplacian"
 #          -> droplet-resolution-cpu.csv, droplet-history-N-cpu.csv (monaghan histories)
@@ -171,15 +173,19 @@ if has conditioning; then
   done
 fi
 
+# the conditioned case (u0 x 3, viscosities / 4) with the curvature at the interface at $1 across
+# -> droplet-conditioning-interface-$1-cpu.csv
+conditioned_interface() {
+  "$S" validate droplet --backend cpu -q --resolution "$1" --periods 2.5 --sigma 1 \
+    --set initial_velocity.amplitude=1.92022737 --set phase.1.viscosity=0.02538762 \
+    --set phase.0.viscosity=0.0002538762 --set 'surface_tension.curvature="interface"' \
+    --out "$T/interface$1" 2>&1 | grep -E "^1 |worst" | sed "s/^/interface N$1 /" || true
+  cp "$T/interface$1/droplet_sweep.csv" "$R/droplet-conditioning-interface-$1-cpu.csv"
+}
+
 if has interface; then
   "$EX/csf_force" 'surface_tension.curvature="interface"' | tee "$R/droplet-csf-force-interface-cpu.txt"
-  for n in 40 60 80; do
-    "$S" validate droplet --backend cpu -q --resolution "$n" --periods 2.5 --sigma 1 \
-      --set initial_velocity.amplitude=1.92022737 --set phase.1.viscosity=0.02538762 \
-      --set phase.0.viscosity=0.0002538762 --set 'surface_tension.curvature="interface"' \
-      --out "$T/interface$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/interface N$n /" || true
-    cp "$T/interface$n/droplet_sweep.csv" "$R/droplet-conditioning-interface-$n-cpu.csv"
-  done
+  for n in 40 60 80; do conditioned_interface "$n"; done
   # the issue's own case (Ca and Ca^2/We as given) with it, 60, 80 and 120 across (120: ~15 minutes)
   # -> droplet-interface-{60,80,120}-cpu.csv
   for n in 60 80 120; do
@@ -187,4 +193,8 @@ if has interface; then
       --set 'surface_tension.curvature="interface"' --out "$T/issue$n" 2>&1 | grep -E "^1 |worst" | sed "s/^/issue case N$n /" || true
     cp "$T/issue$n/droplet_sweep.csv" "$R/droplet-interface-$n-cpu.csv"
   done
+fi
+
+if has interface-high; then
+  conditioned_interface 120
 fi
