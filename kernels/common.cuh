@@ -397,7 +397,7 @@ __device__ __forceinline__ void last_block_scan(unsigned* count, unsigned m, uns
 // Shorten the step so that it lands on t_target; 0 once there (later steps are no-ops). A
 // remainder within 1e-6 of a step is the sum's rounding (after 12,000 steps of 2.5e-5 to an
 // output at 0.3 s, 2.9e-14 s): that step is stretched to land on the target instead of leaving
-// a sliver step (the CPU backend's rule, Cpu::advance).
+// a sliver step (backend::LAND_TOL, the CPU backend's rule).
 __device__ __forceinline__ void clip_dt(StepState* st, double dt_fixed) {
     double rem = st->t_target - st->t;
     double dt = st->dt_raw;

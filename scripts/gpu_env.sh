@@ -36,3 +36,11 @@ paper_case_variants() {
     summ /tmp/pv "validate $tag" 2>/dev/null | tee -a "$L"
   done
 }
+# seconds left of a call's BUDGET (default 560) since T0
+left() { echo $(( ${BUDGET:-560} - ($(date +%s) - T0) )); }
+# whole NEED "TAG:KEY=VALUE ...": paper_case_variants for one variant when NEED s are left, cut
+# off (SIGINT) 10 s before the budget ends
+whole() {
+  if [ "$(left)" -lt "$1" ]; then say "skip ${2%%:*}: $(left) s left"; return; fi
+  timeout -s INT "$(( $(left) - 10 ))" bash -c "$(declare -f paper_case_variants say summ); S=$S L=$L T0=$T0; paper_case_variants '$2'"
+}

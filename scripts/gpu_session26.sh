@@ -15,12 +15,6 @@
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
 set -u -o pipefail
 LOG=log-26.txt . "$(dirname "$0")/gpu_env.sh"
-left() { echo $(( ${BUDGET:-560} - ($(date +%s) - T0) )); }
-# the whole paper case for one variant "TAG:KEY=VALUE ..." when NEED s are left, cut off 10 s before the end
-whole() {
-  if [ "$(left)" -lt "$1" ]; then say "skip ${2%%:*}: $(left) s left"; return; fi
-  timeout -s INT "$(( $(left) - 10 ))" bash -c "$(declare -f paper_case_variants say summ); S=$S L=$L T0=$T0; paper_case_variants '$2'"
-}
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
 .gpu/parity --nocapture --test-threads 1 shifting 2>&1 | grep -E "parity|moved|test result|panicked|assert" | tee -a "$L"
 whole 100 'continuity-shift6:density="continuity" particles.shifting=6'

@@ -14,11 +14,6 @@
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT.
 set -u -o pipefail
 LOG=log-27.txt . "$(dirname "$0")/gpu_env.sh"
-left() { echo $(( ${BUDGET:-560} - ($(date +%s) - T0) )); }
-whole() {
-  if [ "$(left)" -lt "$1" ]; then say "skip ${2%%:*}: $(left) s left"; return; fi
-  timeout -s INT "$(( $(left) - 10 ))" bash -c "$(declare -f paper_case_variants say summ); S=$S L=$L T0=$T0; paper_case_variants '$2'"
-}
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
 .gpu/parity --nocapture --test-threads 1 continuity 2>&1 | grep -E "parity|moved|test result|panicked|assert" | tee -a "$L"
 .gpu/cavity --test-threads 1 --nocapture short_steps::cuda sliver_steps::cuda shifting_stays_the_summation_density::cuda 2>&1 | grep -E "^test |test result|panicked|gap|rel L2|steps to" | tee -a "$L"

@@ -142,9 +142,7 @@ per_backend!(continuity_density_with_shifting_takes_short_steps, |opts| {
     let (whole, n_whole) = velocities_at(&scene, &opts, t, None);
     assert_eq!(n_cut, 1000, "outputs every 1.02 dt: a full and a 0.02 dt step each");
     assert_eq!(n_whole, 510);
-    let num: f64 = cut.iter().zip(&whole).map(|(a, b)| ((a - b) as f64).powi(2)).sum();
-    let den: f64 = whole.iter().map(|b| (*b as f64).powi(2)).sum();
-    let rel = (num / den).sqrt();
+    let rel = common::rel_l2(&whole, &cut);
     eprintln!("continuity + shifting, outputs every 1.02 dt against none: velocity rel L2 {rel:.3e}");
     assert!(rel.is_finite() && rel < 2e-2, "velocity difference {rel:.3e}");
 });

@@ -15,12 +15,6 @@ use sphgpu::backend::{BackendOptions, Checkpoint, Diagnostics, Snapshot};
 use sphgpu::scene::Scene;
 use std::path::Path;
 
-fn rel_l2(a: &[f32], b: &[f32]) -> f64 {
-    let num: f64 = a.iter().zip(b).map(|(x, y)| ((*x - *y) as f64).powi(2)).sum();
-    let den: f64 = a.iter().map(|x| (*x as f64).powi(2)).sum();
-    (num / den.max(1e-300)).sqrt()
-}
-
 /// One step with m cells per support and x split sx from the state `c` (the same for every grid).
 fn one_step(scene: &Scene, m: u32, sx: u32, c: &Checkpoint, opts: &BackendOptions) -> (Snapshot, Diagnostics) {
     let s =
@@ -42,8 +36,8 @@ fn same_physics_for_every_m(scene: &Scene, warm: u64, opts: &BackendOptions, wha
     for (m, sx) in [(2, 1), (3, 1), (1, 4), (2, 2), (2, 4)] {
         let (b, db) = one_step(scene, m, sx, &c, opts);
         assert_eq!(a.len(), b.len());
-        let dv = rel_l2(&a.vel, &b.vel);
-        let dr = rel_l2(&a.rho, &b.rho);
+        let dv = common::rel_l2(&a.vel, &b.vel);
+        let dr = common::rel_l2(&a.rho, &b.rho);
         // the largest change of one particle's density: a neighbour missed inside q < 1.8 costs
         // more than 1e-5 of it
         let worst = a.rho.iter().zip(&b.rho).map(|(x, y)| ((x - y) / x).abs()).fold(0.0f32, f32::max);

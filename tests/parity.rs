@@ -15,12 +15,6 @@ mod common;
 use sphgpu::backend::{BackendChoice, Snapshot};
 use sphgpu::scene::Scene;
 
-fn rel_l2(a: &[f32], b: &[f32]) -> f64 {
-    let num: f64 = a.iter().zip(b).map(|(x, y)| ((*x - *y) as f64).powi(2)).sum();
-    let den: f64 = a.iter().map(|x| (*x as f64).powi(2)).sum();
-    (num / den.max(1e-300)).sqrt()
-}
-
 fn run(choice: BackendChoice, scene: &Scene, steps: &[u64], tpp: Option<u32>) -> Vec<Snapshot> {
     let mut opts = common::backend(choice).unwrap();
     opts.threads_per_particle = tpp;
@@ -45,9 +39,9 @@ fn compare(label: &str, c: &[Snapshot], g: &[Snapshot], steps: &[u64], bounds: &
         assert_eq!(c[k].len(), g[k].len(), "particle count");
         assert_eq!((c[k].step, g[k].step), (s, s));
         assert!((c[k].time - g[k].time).abs() < 1e-12, "time {} vs {}", c[k].time, g[k].time);
-        let dv = rel_l2(&c[k].vel, &g[k].vel);
-        let dr = rel_l2(&c[k].rho, &g[k].rho);
-        let dx = rel_l2(&c[k].pos, &g[k].pos);
+        let dv = common::rel_l2(&c[k].vel, &g[k].vel);
+        let dr = common::rel_l2(&c[k].rho, &g[k].rho);
+        let dx = common::rel_l2(&c[k].pos, &g[k].pos);
         eprintln!("{label} after {s:>4} steps: rel L2 velocity {dv:.3e}, density {dr:.3e}, position {dx:.3e}");
         if dv > bounds[k].0 || dr > bounds[k].1 {
             failures.push(format!(
@@ -79,8 +73,8 @@ fn cpu_and_cuda_agree_after_1_10_1000_steps() {
 /// step; the option must move the GPU's densities as it moves the CPU's (5.1e-6 rel L2 after 10
 /// steps on the CPU), within 25%. With `density_resum = 8`, after 7, 8 and 9 steps the densities
 /// must agree to 1e-7: a re-summation one step off on either side would differ by the ~1e-6 that
-/// separates the two forms after a few steps; the same after 3, 11 and 27 steps, where the GPU
-/// runs its 8-step graphs (the density kernel only in the re-summing step) from step 3 on.
+/// separates the two forms after a few steps; the same after 3, 19 and 35 steps, where the GPU
+/// runs its 16-step graphs (the density kernel only in the re-summing steps) from step 3 on.
 #[test]
 fn cpu_and_cuda_agree_with_the_continuity_density() {
     if common::backend(BackendChoice::Cuda).is_none() {
@@ -95,7 +89,7 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     let (cs, gs) = (run(BackendChoice::Cpu, &base, &[10], None), run(BackendChoice::Cuda, &base, &[10], Some(1)));
     let mut failures =
         compare("continuity parity (tpp 1)", &c, &g, &steps, &[(1e-6, 1e-7), (1e-5, 1e-7), (2e-2, 1e-4)]);
-    let (dv, dr) = (rel_l2(&c[0].vel, &ga[0].vel), rel_l2(&c[0].rho, &ga[0].rho));
+    let (dv, dr) = (common::rel_l2(&c[0].vel, &ga[0].vel), common::rel_l2(&c[0].rho, &ga[0].rho));
     eprintln!("continuity parity (auto tpp) after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     if dv > 1e-4 || dr > 1e-6 {
         failures.push(format!("auto tpp: velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)"));
@@ -104,18 +98,18 @@ fn cpu_and_cuda_agree_with_the_continuity_density() {
     let (c8, g8) = (run(BackendChoice::Cpu, &r8, &[7, 8, 9], None), run(BackendChoice::Cuda, &r8, &[7, 8, 9], Some(1)));
     // the density bound only (velocities as after 10 steps above)
     failures.extend(compare("continuity parity, re-summed every 8,", &c8, &g8, &[7, 8, 9], &[(1e-5, 1e-7); 3]));
-    // the GPU's step graphs aligned to the re-summation (8 steps, the density kernel launched on
-    // the re-summing one only), started off phase: 3 lone steps, then graphs from step 3
+    // the GPU's step graphs aligned to the re-summation (16 steps, the density kernel launched on
+    // the two re-summing ones only), started off phase: 3 lone steps, then graphs from step 3
     let (ca, ga) =
-        (run(BackendChoice::Cpu, &r8, &[3, 11, 27], None), run(BackendChoice::Cuda, &r8, &[3, 11, 27], Some(1)));
+        (run(BackendChoice::Cpu, &r8, &[3, 19, 35], None), run(BackendChoice::Cuda, &r8, &[3, 19, 35], Some(1)));
     failures.extend(compare(
         "continuity parity, aligned graphs from step 3,",
         &ca,
         &ga,
-        &[3, 11, 27],
+        &[3, 19, 35],
         &[(1e-5, 1e-7); 3],
     ));
-    let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].rho, &c[1].rho), rel_l2(&gs[0].rho, &g[1].rho));
+    let (moved_cpu, moved_gpu) = (common::rel_l2(&cs[0].rho, &c[1].rho), common::rel_l2(&gs[0].rho, &g[1].rho));
     eprintln!("continuity vs summation after 10 steps: density moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");
     if !(moved_cpu > 1e-6 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25) {
         failures.push(format!("the option moves the CPU's density by {moved_cpu:.3e}, the GPU's by {moved_gpu:.3e}"));
@@ -141,7 +135,7 @@ fn cpu_and_cuda_agree_with_particle_shifting() {
     // after 100 steps (1.1e-4 on the CPU; after 10 only 2.8e-7, a few float32 roundings)
     let both = |sc: &Scene| (run(BackendChoice::Cpu, sc, &[100], None), run(BackendChoice::Cuda, sc, &[100], Some(1)));
     let ((cs, gs), (c100, g100)) = (both(&base), both(&scene));
-    let (moved_cpu, moved_gpu) = (rel_l2(&cs[0].pos, &c100[0].pos), rel_l2(&gs[0].pos, &g100[0].pos));
+    let (moved_cpu, moved_gpu) = (common::rel_l2(&cs[0].pos, &c100[0].pos), common::rel_l2(&gs[0].pos, &g100[0].pos));
     eprintln!("shifting vs none after 100 steps: positions moved {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)");
     if !(moved_cpu > 1e-5 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25) {
         failures.push(format!("shifting moves the CPU's positions by {moved_cpu:.3e}, the GPU's by {moved_gpu:.3e}"));
@@ -182,8 +176,8 @@ fn cpu_and_cuda_agree_with_thread_groups() {
     let scene = Scene::default_cavity().with_overrides(&["time.dt=5e-4".into()]).unwrap();
     let c = run(BackendChoice::Cpu, &scene, &[1], None);
     let g = run(BackendChoice::Cuda, &scene, &[1], None);
-    let dv = rel_l2(&c[0].vel, &g[0].vel);
-    let dr = rel_l2(&c[0].rho, &g[0].rho);
+    let dv = common::rel_l2(&c[0].vel, &g[0].vel);
+    let dr = common::rel_l2(&c[0].rho, &g[0].rho);
     eprintln!("parity (auto tpp) after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     assert!(dv <= 1e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)");
 }
@@ -200,8 +194,8 @@ fn cpu_and_cuda_agree_on_the_droplet() {
     let c = run(BackendChoice::Cpu, &scene, &[1], None);
     let g = run(BackendChoice::Cuda, &scene, &[1], None);
     assert_eq!(c[0].phase, g[0].phase, "phases by id");
-    let dv = rel_l2(&c[0].vel, &g[0].vel);
-    let dr = rel_l2(&c[0].rho, &g[0].rho);
+    let dv = common::rel_l2(&c[0].vel, &g[0].vel);
+    let dr = common::rel_l2(&c[0].rho, &g[0].rho);
     eprintln!("droplet parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
 }
@@ -224,9 +218,9 @@ fn cpu_and_cuda_agree_on_the_droplet_with_the_curvature_at_the_interface() {
     let (si, sp) = (with("interface"), with("particle"));
     let (c, g) = (run(BackendChoice::Cpu, &si, &[1], None), run(BackendChoice::Cuda, &si, &[1], None));
     let (c0, g0) = (run(BackendChoice::Cpu, &sp, &[1], None), run(BackendChoice::Cuda, &sp, &[1], None));
-    let dv = rel_l2(&c[0].vel, &g[0].vel);
-    let dr = rel_l2(&c[0].rho, &g[0].rho);
-    let (moved_cpu, moved_gpu) = (rel_l2(&c0[0].vel, &c[0].vel), rel_l2(&g0[0].vel, &g[0].vel));
+    let dv = common::rel_l2(&c[0].vel, &g[0].vel);
+    let dr = common::rel_l2(&c[0].rho, &g[0].rho);
+    let (moved_cpu, moved_gpu) = (common::rel_l2(&c0[0].vel, &c[0].vel), common::rel_l2(&g0[0].vel, &g[0].vel));
     eprintln!(
         "droplet (interface curvature) parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}; the option moves the velocities by {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)"
     );
@@ -292,8 +286,8 @@ fn cpu_and_cuda_agree_after_reloads() {
         let (a, b) = (sorted(cpu.snapshot().unwrap()), sorted(gpu.snapshot().unwrap()));
         assert_eq!(a.0, b.0, "{what}: ids");
         assert_eq!(a.0.len(), c.id.len(), "{what}: particle count");
-        let dv = rel_l2(&a.1, &b.1);
-        let dr = rel_l2(&a.2, &b.2);
+        let dv = common::rel_l2(&a.1, &b.1);
+        let dr = common::rel_l2(&a.2, &b.2);
         eprintln!("reload parity, {what} ({} particles), 2 steps: velocity {dv:.3e}, density {dr:.3e}", a.0.len());
         assert!(dv <= 1e-5 && dr <= 1e-7, "{what}: velocity {dv:.3e} (bound 1e-5), density {dr:.3e} (bound 1e-7)");
     }
@@ -314,8 +308,8 @@ fn cuda_fast_math_stays_close_to_the_cpu() {
     assert_eq!(gpu.advance(f64::INFINITY, 1).unwrap(), 1);
     assert!(gpu.info().kernels.unwrap_or_default().contains("-prec-div=false"), "the kernels were not recompiled");
     let g = gpu.snapshot().unwrap().by_id();
-    let dv = rel_l2(&c[0].vel, &g.vel);
-    let dr = rel_l2(&c[0].rho, &g.rho);
+    let dv = common::rel_l2(&c[0].vel, &g.vel);
+    let dr = common::rel_l2(&c[0].rho, &g.rho);
     eprintln!("fast-math parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}");
     assert!(dv > 1e-7, "velocity {dv:.3e}: no different from IEEE, so --fast-math did nothing");
     assert!(dv <= 1e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 1e-4), density {dr:.3e} (bound 1e-6)");
@@ -402,7 +396,7 @@ fn cpu_and_cuda_agree_on_the_slab_exchange() {
     };
     let (va, vb) = (sorted(cpu.snapshot().unwrap()), sorted(gpu.snapshot().unwrap()));
     assert_eq!(va.0, vb.0);
-    let dv = rel_l2(&va.1, &vb.1);
+    let dv = common::rel_l2(&va.1, &vb.1);
     eprintln!(
         "slab exchange parity: {} kept, {} + {} words out; 2 steps after: velocity {dv:.3e}",
         a.kept,

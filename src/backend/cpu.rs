@@ -908,19 +908,16 @@ impl<const D: usize> Cpu<D> {
         if !self.dsig.is_empty() {
             // a re-summation step's sigma already is the summation at the new positions
             if !self.resum_due() {
-                if self.dsig_shift.is_empty() {
-                    self.sigma
-                        .par_iter_mut()
-                        .zip(self.dsig_new.par_iter())
-                        .with_min_len(4096)
-                        .for_each(|(s, d)| *s += dt * d);
-                } else {
-                    // with shifting also the density change of the shift this step's drift applied
-                    (&mut self.sigma, &self.dsig_new, &self.dsig_shift)
-                        .into_par_iter()
-                        .with_min_len(4096)
-                        .for_each(|(s, d, ds)| *s = *s + dt * d + ds);
-                }
+                // with shifting also the density change of the shift this step's drift applied
+                let ds = &self.dsig_shift;
+                self.sigma.par_iter_mut().zip(self.dsig_new.par_iter()).enumerate().with_min_len(4096).for_each(
+                    |(i, (s, d))| {
+                        *s += dt * d;
+                        if !ds.is_empty() {
+                            *s += ds[i];
+                        }
+                    },
+                );
             }
             std::mem::swap(&mut self.dsig, &mut self.dsig_new);
         }
@@ -981,9 +978,8 @@ impl<const D: usize> Backend for Cpu<D> {
     }
     fn advance(&mut self, t_target: f64, max_steps: u64) -> Result<u64> {
         let mut taken = 0;
-        // a remainder within 1e-6 of the step is the rounding of the summed steps, not a step:
-        // the step before it is stretched to land on the target (kernels/common.cuh, clip_dt)
-        while taken < max_steps && t_target - self.t > 1e-6 * self.dt_next {
+        // a remainder within LAND_TOL of the step is rounding, not a step
+        while taken < max_steps && t_target - self.t > super::LAND_TOL * self.dt_next {
             let mut dt = self.dt_next;
             if !(dt > 0.0 && dt.is_finite()) {
                 return Err(crate::solver::watchdog::RunFailure {
@@ -997,7 +993,7 @@ impl<const D: usize> Backend for Cpu<D> {
                 }
                 .into());
             }
-            if self.t + dt >= t_target - 1e-6 * dt {
+            if self.t + dt >= t_target - super::LAND_TOL * dt {
                 dt = t_target - self.t;
             } else if self.t + 1.5 * dt > t_target && self.st.dt_fixed == 0.0 {
                 // split the remainder into two even steps rather than one full and one sliver

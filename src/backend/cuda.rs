@@ -53,9 +53,10 @@ const FUSED_SCAN_CELLS: usize = 8192;
 /// Steps per captured CUDA graph (even, so a graph ends on the position buffer it starts from).
 const GRAPH_STEPS: u64 = 16;
 const _: () = assert!(GRAPH_STEPS % 2 == 0);
-/// The continuity density re-summed every R <= this many steps gets graphs of R (or 2R, to be
-/// even) steps aligned to the re-summation, with the density kernel launched only on the step
-/// that re-sums instead of on every step (where it would exit at once).
+/// The continuity density re-summed every R <= this many steps gets graphs aligned to the
+/// re-summation (the smallest even multiple of R of at least GRAPH_STEPS steps), with the
+/// density kernel launched only on the steps that re-sum instead of on every step (where it
+/// would exit at once).
 const RESUM_GRAPH_MAX: u64 = 64;
 
 /// The watchdog's on-device reductions; mirrors `struct DiagOut` in kernels/diag.cu.
@@ -777,8 +778,8 @@ impl Cuda {
     /// Enqueue one whole step starting from position buffer `par`. With `events`, record an
     /// event after each stage (profiling).
     /// `initial`: the density by summation also with the continuity density (the first evaluation).
-    /// Enqueue one step. `density`: launch the density kernel (false only in an aligned graph's
-    /// steps that do not re-sum the continuity density, where it would exit at once).
+    /// `density`: launch the density kernel (false only in an aligned graph's steps that do not
+    /// re-sum the continuity density, where it would exit at once).
     fn enqueue_step(
         &self,
         par: usize,
@@ -993,12 +994,11 @@ impl Cuda {
         // the continuity density re-summed every `resum` steps: graphs aligned to it
         let resum = self.p.density_resum as u64;
         let aligned = self.bufs.dsig.is_some() && resum > 1 && resum <= RESUM_GRAPH_MAX;
-        let len = if !aligned {
-            GRAPH_STEPS
-        } else if resum % 2 == 0 {
-            resum
+        let len = if aligned {
+            let period = if resum % 2 == 0 { resum } else { 2 * resum };
+            period * GRAPH_STEPS.div_ceil(period)
         } else {
-            2 * resum
+            GRAPH_STEPS
         };
         let mut left = count;
         while left > 0 {

@@ -11,6 +11,11 @@ use anyhow::Result;
 use serde::Serialize;
 use std::time::Duration;
 
+/// A remainder to an output time within this fraction of the step is the rounding of the summed
+/// steps (12,000 steps of 2.5e-5 s fall 2.9e-14 s short of 0.3 s), not a step: the step before
+/// it is stretched to land on the target. Mirrored by `clip_dt` in kernels/common.cuh.
+pub const LAND_TOL: f64 = 1e-6;
+
 /// Particle fields downloaded from a backend, in the backend's current (cell-sorted) order.
 /// `id` is each particle's index in the initial [`ParticleSet`], so backends can be compared.
 #[derive(Clone, Debug, Default)]

@@ -440,13 +440,13 @@ impl Rank<'_> {
             let t_target = (k as f64 * interval).min(t_end);
             let mut last_check = *history.last().unwrap_or(&d0);
             let mut since_check = 0;
-            while t_target - self.t > 1e-6 * self.dt_next {
+            while t_target - self.t > backend::LAND_TOL * self.dt_next {
                 self.step(t_target)?;
                 if a.balance_every > 0 && size > 1 && self.step % a.balance_every == 0 {
                     self.balance();
                 }
                 since_check += 1;
-                if since_check == solver::CHECK_STEPS && t_target - self.t > 1e-6 * self.dt_next {
+                if since_check == solver::CHECK_STEPS && t_target - self.t > backend::LAND_TOL * self.dt_next {
                     last_check = self.checked_diagnostics(&last_check, speed_scale, free_surface)?.1;
                     since_check = 0;
                 }

@@ -46,3 +46,10 @@ macro_rules! per_backend {
 pub fn sphgpu_exe() -> String {
     std::env::var("SPHGPU_EXE").unwrap_or_else(|_| env!("CARGO_BIN_EXE_sphgpu").to_string())
 }
+
+/// The relative L2 difference |a - b| / |a| of two fields (flattened components).
+pub fn rel_l2(a: &[f32], b: &[f32]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| ((*x - *y) as f64).powi(2)).sum();
+    let den: f64 = a.iter().map(|x| (*x as f64).powi(2)).sum();
+    (num / den.max(1e-300)).sqrt()
+}
