@@ -17,7 +17,7 @@ else
   say "== cavity Re 10000, 512^2, to T = 225 L/U"
   R="--set time.t_end=225 --set output.vtk=false"
 fi
-left=$(( 585 - ($(date +%s) - T0) ))
+left=$(( ${BUDGET:-585} - ($(date +%s) - T0) ))
 timeout -s INT "$left" $S validate $V $R 2>&1 | tail -8 | tee -a "$L"
 ls -la /tmp/re10k | tee -a "$L"
 rm -f /tmp/re10k/*.vtu
