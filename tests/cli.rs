@@ -59,7 +59,7 @@ fn diagnostics(dir: &Path) -> Vec<Vec<f64>> {
     let header = lines.next().expect("diagnostics.csv has a header");
     assert_eq!(
         header,
-        "t,dt,step,kinetic_energy,max_speed,max_density_dev,mean_density_dev,particles,wall_crossings,min_neighbours,max_neighbours"
+        "t,dt,step,kinetic_energy,max_speed,max_density_dev,mean_density_dev,particles,wall_crossings,min_neighbours,max_neighbours,wall_s"
     );
     assert_eq!(header, sphgpu::output::csv::HEADER);
     let ncol = header.split(',').count();
@@ -237,7 +237,11 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert_eq!(ra["averaged_samples"], rb["averaged_samples"]);
     assert_eq!(rb["resumed_at"], serde_json::json!(1.0));
     assert!(ra["errors"]["rms_u"].as_f64().unwrap() > 0.0);
-    assert_eq!(read(&a.join("diagnostics.csv")), read(&b.join("diagnostics.csv")), "diagnostics bit for bit");
+    // every column but the last (wall_s, the wall clock) bit for bit
+    let physics = |d: &Path| -> Vec<String> {
+        read(&d.join("diagnostics.csv")).lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+    };
+    assert_eq!(physics(&a), physics(&b), "diagnostics bit for bit");
 }
 
 /// `sphgpu validate cavity-re100 --backend cpu -q` with `args` into a fresh folder: the folder,

@@ -1039,6 +1039,7 @@ impl<const D: usize> Backend for Cpu<D> {
             non_finite: r.non_finite,
             neighbours_min: nb.0,
             neighbours_max: nb.1,
+            wall_s: 0.0,
         })
     }
     fn counters(&self) -> Counters {

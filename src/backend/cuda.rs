@@ -1329,6 +1329,7 @@ impl Backend for Cuda {
             non_finite: r.non_finite as u64,
             neighbours_min: nb(r.nb_min, r.id_min, r.pos_min),
             neighbours_max: nb(r.nb_max, r.id_max, r.pos_max),
+            wall_s: 0.0,
         })
     }
     fn counters(&self) -> Counters {

@@ -90,6 +90,10 @@ pub struct Diagnostics {
     /// of any particle: a void or a clump shows here.
     pub neighbours_min: NeighbourExtreme,
     pub neighbours_max: NeighbourExtreme,
+    /// Wall-clock seconds of the run loop when this output was reached (0 at the start; a
+    /// resumed run goes on from its checkpoint's last row). Set by the solver, not the backend;
+    /// not physics: the one column that differs between two runs of the same scene.
+    pub wall_s: f64,
 }
 
 /// A neighbour-count extreme: the count, and the particle (id, position) that has it.

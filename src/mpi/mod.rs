@@ -452,7 +452,7 @@ impl Rank<'_> {
                 }
             }
             let (s, d) = self.checked_diagnostics(&last_check, speed_scale, free_surface)?;
-            history.push(d);
+            history.push(Diagnostics { wall_s: wall0.elapsed().as_secs_f64(), ..d });
             if k % vtk_every == 0 || k == n_out {
                 self.write_frame(dir, k, &s, &mut frames);
             }

@@ -201,7 +201,8 @@ pub fn run_observed(
                 .unwrap_or_default();
             let mut h: Vec<Diagnostics> = old.into_iter().filter(|d| d.t <= c.t + 1e-12).collect();
             if h.last().is_none_or(|d| d.step != c.step) {
-                h.push(be.diagnostics()?);
+                let wall_s = h.last().map_or(0.0, |d| d.wall_s);
+                h.push(Diagnostics { wall_s, ..be.diagnostics()? });
             }
             (meta.output_index, meta.frames.clone(), h)
         }
@@ -251,6 +252,9 @@ pub fn run_observed(
     // the last state that passed the watchdog, kept so a failing run can leave a restart point
     let mut last_good = if opts.out_dir.is_some() { Some((be.checkpoint()?, k0, frames.clone())) } else { None };
     let wall0 = Instant::now();
+    // the wall-clock column of diagnostics.csv goes on from a resumed run's last row
+    let wall_base = history.last().map_or(0.0, |d| d.wall_s);
+    let wall_now = || wall_base + wall0.elapsed().as_secs_f64();
     let steps0 = be.steps();
     let mut steady = false;
     let mut stop_reason = "t_end reached".to_string();
@@ -268,7 +272,7 @@ pub fn run_observed(
                 let snap = be.snapshot()?;
                 let (id, pos) = watchdog::worst_particle(&snap, mode, &d);
                 let mut kept = history.clone();
-                kept.push(d);
+                kept.push(Diagnostics { wall_s: wall_now(), ..d });
                 let mut saved = String::new();
                 if let Some(dir) = &opts.out_dir {
                     output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&kept).as_bytes())?;
@@ -331,7 +335,7 @@ pub fn run_observed(
             return Err(Interrupted(msg).into());
         }
         // the watchdog's last check ran at this very state (t_target): reuse it
-        let d = last_check;
+        let d = Diagnostics { wall_s: wall_now(), ..last_check };
         history.push(d);
         observe(&d, be.as_mut())?;
         if k % vtk_every == 0 || k == n_out {
