@@ -19,6 +19,16 @@ r=d.get('per_rank',[])
 print(sys.argv[2],'ranks',d.get('ranks',1),'N',d.get('particles_final',d.get('particles')),'steps',d['steps'],'ms/step %.3f'%d['ms_per_step'],
  'compute',' '.join('%.3f'%x['compute_ms_per_step'] for x in r),'exch',' '.join('%.3f'%x['exchange_ms_per_step'] for x in r),
  'halo',' '.join('%.0f'%x['halo_particles_mean'] for x in r))" "$1" "$2"; }
+# where a run's wall time went, from diagnostics.csv's wall_s column: seconds per output interval
+# over the first and last tenth of the outputs, the median, and ms per step at the start and end
+wall_split() { python3 -c "
+import csv,sys,statistics as st
+r=list(csv.DictReader(open(sys.argv[1])))
+w=[float(x['wall_s']) for x in r]; s=[int(x['step']) for x in r]
+d=[w[i+1]-w[i] for i in range(len(w)-1)]; n=[s[i+1]-s[i] for i in range(len(s)-1)]
+k=max(1,len(d)//10)
+ms=lambda a,b: 1e3*sum(d[a:b])/max(1,sum(n[a:b]))
+print(sys.argv[2],'wall per output: first %.3f s, median %.3f s, last %.3f s; ms/step first tenth %.4f, last tenth %.4f, whole %.4f'%(st.mean(d[:k]),st.median(d),st.mean(d[-k:]),ms(0,k),ms(len(d)-k,len(d)),ms(0,len(d))))" "$1" "$2"; }
 # the paper's timing case (512^2, dt 2.5e-5, 400,000 steps) run as a validation, once per
 # argument "TAG:KEY=VALUE KEY=VALUE ..." (its --set overrides): the table and a run summary in
 # the log, OUT/paper-case-TAG.json and OUT/paper-case-TAG-diagnostics.csv
@@ -34,6 +44,7 @@ paper_case_variants() {
     cp /tmp/pv/validation.json "$OUT/paper-case-$tag.json" 2>/dev/null
     cp /tmp/pv/diagnostics.csv "$OUT/paper-case-$tag-diagnostics.csv" 2>/dev/null
     summ /tmp/pv "validate $tag" 2>/dev/null | tee -a "$L"
+    wall_split /tmp/pv/diagnostics.csv "$tag" 2>/dev/null | tee -a "$L"
   done
 }
 # seconds left of a call's BUDGET (default 560) since T0
@@ -42,5 +53,5 @@ left() { echo $(( ${BUDGET:-560} - ($(date +%s) - T0) )); }
 # off (SIGINT) 10 s before the budget ends
 whole() {
   if [ "$(left)" -lt "$1" ]; then say "skip ${2%%:*}: $(left) s left"; return; fi
-  timeout -s INT "$(( $(left) - 10 ))" bash -c "$(declare -f paper_case_variants say summ); S=$S L=$L T0=$T0; paper_case_variants '$2'"
+  timeout -s INT "$(( $(left) - 10 ))" bash -c "$(declare -f paper_case_variants say summ wall_split); S=$S L=$L T0=$T0; paper_case_variants '$2'"
 }
