@@ -25,8 +25,8 @@
 #          conditioned case (u0 x 3, viscosities / 4) with it at 40/60/80 across ->
 #          droplet-conditioning-interface-{40,60,80}-cpu.csv; the case with it at 60/80/120
 #          -> droplet-interface-{60,80,120}-cpu.csv
-#   interface-high  (not in the default STAGES, 55 minutes beside other runs) the conditioned case
-#          with the curvature at the interface at 120 across -> droplet-conditioning-interface-120-cpu.csv
+#   interface-high  (not in the default STAGES, 55 + 34 minutes) the conditioned case with the
+#          curvature at the interface at 120 and 100 across -> droplet-conditioning-interface-{120,100}-cpu.csv
 #   resolution  `sphgpu validate droplet --backend cpu --resolution N --periods 2.5 --sigma 1`
 #          at 40/60/80, with the case file's viscous_term = "monaghan" and with "laplacian"
 #          -> droplet-resolution-cpu.csv, droplet-history-N-cpu.csv (monaghan histories)
@@ -174,13 +174,15 @@ if has conditioning; then
 fi
 
 # the conditioned case (u0 x 3, viscosities / 4) with the curvature at the interface at $1 across
-# -> droplet-conditioning-interface-$1-cpu.csv
+# -> droplet-conditioning-interface-$1-cpu.csv and its history
+# droplet-conditioning-interface-history-$1-cpu.csv (refit by scripts/droplet/refit_offset.py)
 conditioned_interface() {
   "$S" validate droplet --backend cpu -q --resolution "$1" --periods 2.5 --sigma 1 \
     --set initial_velocity.amplitude=1.92022737 --set phase.1.viscosity=0.02538762 \
     --set phase.0.viscosity=0.0002538762 --set 'surface_tension.curvature="interface"' \
     --out "$T/interface$1" 2>&1 | grep -E "^1 |worst" | sed "s/^/interface N$1 /" || true
   cp "$T/interface$1/droplet_sweep.csv" "$R/droplet-conditioning-interface-$1-cpu.csv"
+  cp "$T/interface$1/droplet_history_sigma1.csv" "$R/droplet-conditioning-interface-history-$1-cpu.csv"
 }
 
 if has interface; then
@@ -197,4 +199,5 @@ fi
 
 if has interface-high; then
   conditioned_interface 120
+  conditioned_interface 100
 fi

@@ -4,7 +4,7 @@
 # viscosities / 4: Oh 0.059) with the curvature carried to the interface, on the
 # GPU, where the CPU stopped (40 / 60 / 80 / 120 across: +7.1 / +2.1 / +0.7 / -5.1%,
 # docs/validation.md):
-#  1. resolution ladder 80 (the CPU's cross-check) / 120 / 160 / 200 / 240 / 320 across,
+#  1. resolution ladder 80 (the CPU's cross-check) / 120 / 160 / 200 / 240 across (320 last),
 #     2.5 periods, sigma = 1;
 #  2. the five-sigma sweep (0.25 ... 4 N/m) at 160 across, u0 and both viscosities scaled with
 #     sqrt(sigma) as the case file scales them (so Ca and Oh stay those of sigma = 1);
@@ -41,8 +41,8 @@ import csv,sys
 for r in csv.DictReader(open(sys.argv[1])):
     print(sys.argv[2],'sigma',r['sigma'],'T_sph %.4f'%float(r['period_sph']),'vs visc %+.2f%%'%(100*float(r['rel_error_viscous'])),'spread %.2f%%'%(100*float(r.get('window_spread','nan'))),'decay/visc %.2f'%(float(r['decay_rate'])/float(r['decay_rate_viscous'])),'gas in',r['gas_inside'],'out',r['drop_outside'],'wall %.1f s'%float(r['wall_s']))" /tmp/d/droplet_sweep.csv "$tag" 2>/dev/null | tee -a "$L"
 }
-for n in 80 120 160 200 240 320; do
-  case $n in 80|120|160) need=30 ;; 200|240) need=70 ;; 320) need=150 ;; esac
+for n in 80 120 160 200 240; do
+  case $n in 80|120|160) need=30 ;; *) need=70 ;; esac
   # shellcheck disable=SC2046
   drop "conditioning-interface-$n" $need $n 1 $(conditioned 1) "${IF[@]}"
 done
@@ -60,4 +60,6 @@ if [ "$(left)" -ge 60 ]; then
 else
   say "skip Re 100 ladder: $(left) s left"
 fi
+# shellcheck disable=SC2046
+drop "conditioning-interface-320" 150 320 1 $(conditioned 1) "${IF[@]}"
 say "done"
