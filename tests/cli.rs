@@ -52,7 +52,9 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&read(&dir.join("summary.json"))).expect("summary.json is JSON")
 }
 
-/// Data rows of diagnostics.csv, each parsed to numbers; checks the header on the way.
+/// Data rows of diagnostics.csv, each parsed to numbers, without the last column (wall_s, the
+/// wall clock, which differs between two runs of one scene); checks the header on the way and
+/// that the wall clock starts at 0 and never runs back.
 fn diagnostics(dir: &Path) -> Vec<Vec<f64>> {
     let text = read(&dir.join("diagnostics.csv"));
     let mut lines = text.lines();
@@ -63,14 +65,18 @@ fn diagnostics(dir: &Path) -> Vec<Vec<f64>> {
     );
     assert_eq!(header, sphgpu::output::csv::HEADER);
     let ncol = header.split(',').count();
-    lines
+    let mut rows: Vec<Vec<f64>> = lines
         .map(|l| {
             let row: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or_else(|_| panic!("`{x}` in `{l}`"))).collect();
             assert_eq!(row.len(), ncol, "row `{l}`");
             assert!(row.iter().all(|x| x.is_finite()), "non-finite value in `{l}`");
             row
         })
-        .collect()
+        .collect();
+    let wall: Vec<f64> = rows.iter_mut().map(|r| r.pop().unwrap()).collect();
+    assert_eq!(wall.first(), Some(&0.0), "wall_s starts at 0");
+    assert!(wall.windows(2).all(|w| w[1] >= w[0]), "wall_s runs back: {wall:?}");
+    rows
 }
 
 #[test]
