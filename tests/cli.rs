@@ -243,11 +243,8 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert_eq!(ra["averaged_samples"], rb["averaged_samples"]);
     assert_eq!(rb["resumed_at"], serde_json::json!(1.0));
     assert!(ra["errors"]["rms_u"].as_f64().unwrap() > 0.0);
-    // every column but the last (wall_s, the wall clock) bit for bit
-    let physics = |d: &Path| -> Vec<String> {
-        read(&d.join("diagnostics.csv")).lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
-    };
-    assert_eq!(physics(&a), physics(&b), "diagnostics bit for bit");
+    // every column but wall_s (the wall clock) bit for bit: the same printed digits parse to the same f64
+    assert_eq!(diagnostics(&a), diagnostics(&b), "diagnostics bit for bit");
 }
 
 /// `sphgpu validate cavity-re100 --backend cpu -q` with `args` into a fresh folder: the folder,
