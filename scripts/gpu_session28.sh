@@ -39,7 +39,7 @@ drop() {
   python3 -c "
 import csv,sys
 for r in csv.DictReader(open(sys.argv[1])):
-    print(sys.argv[2],'sigma',r['sigma'],'T_sph %.4f'%float(r['period_sph']),'vs visc %+.2f%%'%(100*float(r['rel_error_viscous'])),'spread %.2f%%'%(100*float(r.get('window_spread','nan'))),'decay/visc %.2f'%(float(r['decay_rate'])/float(r['decay_rate_viscous'])),'gas in',r['gas_inside'],'out',r['drop_outside'],'wall %.1f s'%float(r['wall_s']))" /tmp/d/droplet_sweep.csv "$tag" 2>/dev/null | tee -a "$L"
+    print(sys.argv[2],'sigma',r['sigma'],'T_sph %.4f'%float(r['period_sph']),'vs visc %+.2f%%'%(100*float(r['rel_error_viscous'])),'spread %.2f%%'%(100*float(r.get('window_spread','nan'))),'relaxing %+.2f%%'%(100*float(r.get('rel_error_viscous_relaxing','nan'))),'spread %.2f%%'%(100*float(r.get('window_spread_relaxing','nan'))),'decay/visc %.2f'%(float(r['decay_rate'])/float(r['decay_rate_viscous'])),'gas in',r['gas_inside'],'out',r['drop_outside'],'wall %.1f s'%float(r['wall_s']))" /tmp/d/droplet_sweep.csv "$tag" 2>/dev/null | tee -a "$L"
 }
 for n in 80 120 160 200 240; do
   case $n in 80|120|160) need=30 ;; *) need=70 ;; esac

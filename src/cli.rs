@@ -190,6 +190,12 @@ pub struct ValidateArgs {
     /// Droplet: surface-tension coefficients of the sweep, N/m (default 0.25,0.5,1,2,4).
     #[arg(long, value_delimiter = ',')]
     pub sigma: Vec<f64>,
+    /// Droplet: refit recorded deformation histories (droplet_history_sigma*.csv of an earlier
+    /// run) instead of running: both offset models (constant, as the validation, and relaxing)
+    /// from 0.25 / 0.5 / 0.75 / 1 T_Lamb, against the references of the scene with one --sigma
+    /// (default 1) and the run's --set overrides; table to the terminal and OUT/droplet_refit.csv.
+    #[arg(long, value_name = "HISTORY.csv")]
+    pub refit: Vec<PathBuf>,
     #[command(flatten)]
     pub common: CommonArgs,
     /// Output folder (default: out/validate/<case>).
@@ -541,6 +547,9 @@ pub const DROPLET_BOUND: f64 = 0.03;
 
 fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     use crate::validate::droplet;
+    if !a.refit.is_empty() {
+        return refit_droplet(a);
+    }
     let res = a.resolution.unwrap_or(120);
     let periods = a.periods.unwrap_or(3.5);
     if !(periods >= 1.5) {
@@ -561,18 +570,21 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     };
     let mut results = Vec::new();
     println!(
-        "sigma    N      T_sph (s)  T_visc (s)  error    spread   T_Lamb (s)  vs Lamb  decay/visc  gas in  drop out  wall s"
+        "sigma    N      T_sph (s)  T_visc (s)  error    spread   relaxing: error  spread   T_Lamb (s)  vs Lamb  decay/visc  \
+         gas in  drop out  wall s"
     );
     for (k, &sg) in sigmas.iter().enumerate() {
         let r = droplet::run_with(sg, res, periods, &a.sets, &opts, k == sigmas.len() / 2)?;
         println!(
-            "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
+            "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<8.4} {:<+16.4} {:<8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
             sg,
             r.particles,
             r.period_sph,
             r.period_viscous,
             r.rel_error_viscous,
             r.window_spread,
+            r.rel_error_viscous_relaxing,
+            r.window_spread_relaxing,
             r.period_lamb,
             r.rel_error,
             r.decay_rate / r.decay_rate_viscous,
@@ -592,6 +604,10 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     droplet::write_outputs(&out, &results)?;
     let worst = results.iter().map(|r| r.rel_error_viscous.abs()).fold(0.0, f64::max);
     let spread = results.iter().map(|r| r.window_spread).fold(0.0, f64::max);
+    // NaN (no relaxing fit) propagates through max as the other operand: count it as unbounded
+    let nan_inf = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
+    let worst_relaxing = results.iter().map(|r| nan_inf(r.rel_error_viscous_relaxing.abs())).fold(0.0, f64::max);
+    let spread_relaxing = results.iter().map(|r| nan_inf(r.window_spread_relaxing)).fold(0.0, f64::max);
     println!(
         "worst period error against the viscous mode {:.2}% (bound {:.0}%); the fitted period moves by up to {:.1}% \
          with the fit's start{}; output in {}",
@@ -601,9 +617,69 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
         if spread > DROPLET_BOUND { " (more than the bound: the error figure is inconclusive)" } else { "" },
         out.display()
     );
+    println!(
+        "with a relaxing offset (reported, not judged): worst error {:.2}%, spread up to {:.1}%",
+        100.0 * worst_relaxing,
+        100.0 * spread_relaxing
+    );
     if worst > DROPLET_BOUND {
         bail!("droplet: period error {:.2}% above the {:.0}% bound", 100.0 * worst, 100.0 * DROPLET_BOUND);
     }
+    Ok(())
+}
+
+/// `validate droplet --refit`: the period fits of recorded histories, both offset models.
+fn refit_droplet(a: &ValidateArgs) -> Result<()> {
+    use crate::validate::droplet;
+    let sigma = match a.sigma[..] {
+        [] => 1.0,
+        [s] if s > 0.0 => s,
+        [s] => bail!("--sigma {s}: the surface-tension coefficient must be positive (N/m)"),
+        _ => bail!("--refit takes one --sigma (the histories' run), not {}", a.sigma.len()),
+    };
+    let sc = droplet::scene(sigma, a.resolution.unwrap_or(120), 1.0)?.with_overrides(&a.sets)?;
+    let (t_lamb, t_visc, _) = droplet::reference_modes(&sc, sigma)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join("droplet-refit"));
+    crate::output::prepare_dir(&out)?;
+    // read and check every history before printing anything
+    let mut histories = Vec::new();
+    for path in &a.refit {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading the history {}", path.display()))?;
+        let (t, d, t_lamb_run) =
+            droplet::read_history(&text).with_context(|| format!("the history {}", path.display()))?;
+        if (t_lamb_run / t_lamb - 1.0).abs() > 1e-5 {
+            bail!(
+                "the history {} was run with T_Lamb = {t_lamb_run:.6} s, the scene given here has {t_lamb:.6} s: \
+                 give the run's --sigma and --set overrides",
+                path.display()
+            );
+        }
+        let label = path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
+        histories.push((label, t, d));
+    }
+    println!(
+        "references: T_Lamb {t_lamb:.6} s, T_visc {t_visc:.6} s (sigma {sigma}); errors against T_visc from fit \
+         starts 0.25 / 0.5 / 0.75 / 1 T_Lamb"
+    );
+    println!("history                        offset    from 0.25  0.5       0.75      1.0       spread   decay/s  beta/s   rms");
+    let mut csv_text = String::from("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms\n");
+    for (label, t, d) in &histories {
+        for f in droplet::refit(t, d, t_lamb, t_visc) {
+            let model = if f.offset == droplet::Offset::Constant { "const" } else { "relax" };
+            let e = f.rel_error_viscous;
+            println!(
+                "{:<30} {:<9} {:<+10.4} {:<+9.4} {:<+9.4} {:<+9.4} {:<8.4} {:<8.3} {:<8.3} {:.2e}",
+                label, model, e[0], e[1], e[2], e[3], f.window_spread, f.decay_rate, f.relax_rate, f.rms
+            );
+            let cells: Vec<String> = [e[0], e[1], e[2], e[3], f.window_spread, f.decay_rate, f.relax_rate, f.rms]
+                .iter()
+                .map(|x| format!("{x:.6e}"))
+                .collect();
+            csv_text.push_str(&format!("{},{model},{}\n", label.replace(',', ";"), cells.join(",")));
+        }
+    }
+    crate::output::write_atomic(&out.join("droplet_refit.csv"), csv_text.as_bytes())?;
+    println!("written {}", out.join("droplet_refit.csv").display());
     Ok(())
 }
 

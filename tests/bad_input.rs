@@ -244,6 +244,23 @@ const CLI_CASES: &[CliCase] = &[
         &["--checkpoint-every -1: give a simulated time >= 0 (s)"],
     ),
     cli(
+        &["validate", "droplet", "--refit", "README.md", "--out", "{out}"],
+        &["the history README.md: not a droplet history (header `# sphgpu`, expected `t,t_over_T_lamb,deformation`)"],
+    ),
+    cli(
+        &["validate", "droplet", "--refit", "docs/results/droplet-history-40-cpu.csv", "--sigma", "2", "--out", "{out}"],
+        &["the history docs/results/droplet-history-40-cpu.csv was run with T_Lamb = 0.208364 s, the scene given here \
+           has 0.147336 s: give the run's --sigma and --set overrides"],
+    ),
+    cli(
+        &["validate", "droplet", "--refit", "docs/results/droplet-history-40-cpu.csv", "--sigma", "1,2", "--out", "{out}"],
+        &["--refit takes one --sigma (the histories' run), not 2"],
+    ),
+    cli(
+        &["validate", "droplet", "--refit", "tests/bad/no_such_history.csv", "--out", "{out}"],
+        &["reading the history tests/bad/no_such_history.csv: "],
+    ),
+    cli(
         &["validate", "nosuchcase", "--backend", "cpu", "-q", "--out", "{out}"],
         &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000, cavity3d-re100, cavity3d-re1000, dambreak3d, droplet, taylor-green, poiseuille, hydrostatic, all"],
     ),

@@ -315,3 +315,39 @@ fn ladder_variants_apply_their_overrides() {
     assert!(rows[2].ends_with(",cpu soft,\"stopped at t = 0.200 s after 10 steps: density deviation\""), "{}", rows[2]);
     assert!(dir.path().join("n16_cpu_plain").join("validation.json").exists());
 }
+
+/// `validate droplet --refit`: the recorded 100-across history of the better-conditioned drop
+/// (docs/results), refitted through the command line with that case's overrides, gives the
+/// periods of the scipy refit (docs/results/droplet-conditioning-interface-refit-cpu.csv: -6.63%
+/// with a constant offset, -1.14% with a relaxing one, from 0.25 T_Lamb) in droplet_refit.csv.
+#[test]
+fn droplet_refit_of_a_recorded_history() {
+    let tmp = TempDir::new("refit");
+    let out = tmp.path().display().to_string();
+    let o = sphgpu(&[
+        "validate",
+        "droplet",
+        "--refit",
+        "docs/results/droplet-conditioning-interface-history-100-cpu.csv",
+        "--set",
+        "initial_velocity.amplitude=1.92022737",
+        "--set",
+        "phase.1.viscosity=0.02538762",
+        "--set",
+        "phase.0.viscosity=0.0002538762",
+        "--out",
+        &out,
+    ]);
+    assert_ok(&o, "validate droplet --refit");
+    let text = read(&tmp.path().join("droplet_refit.csv"));
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms"));
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    for (row, model, want) in [(&rows[0], "const", -0.06628), (&rows[1], "relax", -0.01141)] {
+        assert_eq!(row[0], "droplet-conditioning-interface-history-100-cpu");
+        assert_eq!(row[1], model);
+        let err: f64 = row[2].parse().unwrap();
+        assert!((err - want).abs() < 5e-4, "{model}: {err} vs {want}");
+    }
+}

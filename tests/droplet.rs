@@ -44,6 +44,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         "period error against the viscous mode {:+.4}, measured +0.089",
         r.rel_error_viscous
     );
+    // the relaxing-offset fit, reported beside: it contains the constant model, so it fits at
+    // least as well (a check of its search, not of the physics)
+    eprintln!(
+        "  relaxing offset: error {:+.4}, spread {:.4}, rms {:.2e} (constant {:.2e}), beta {:.2}/s",
+        r.rel_error_viscous_relaxing, r.window_spread_relaxing, r.fit_rms_relaxing, r.fit_rms, r.relax_rate
+    );
+    assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
+    assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);

@@ -243,6 +243,30 @@ pub fn shape(s: &Snapshot, drop: u32) -> Shape {
     }
 }
 
+/// What rides on the damped mode in [`fit_damped_with`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Offset {
+    /// A constant c (the validation's model, [`fit_damped`]).
+    Constant,
+    /// c + d e^(-beta (t - t0)): a constant plus a relaxing, non-oscillatory part (the lattice
+    /// start's shape settling; the viscous initial-value problem also has an aperiodic part beside
+    /// the normal mode, Prosperetti 1980).
+    Relaxing,
+}
+
+/// A fitted damped oscillation (see [`fit_damped_with`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DampedFit {
+    /// 2 pi / omega (s).
+    pub period: f64,
+    /// Amplitude decay rate gamma (1/s).
+    pub decay: f64,
+    /// Rate beta of the relaxing offset (1/s); 0 for [`Offset::Constant`].
+    pub relax_rate: f64,
+    /// Root-mean-square residual of the fit (units of D).
+    pub rms: f64,
+}
+
 /// Least-squares fit of a damped oscillation about an offset,
 /// D(t) ~ e^(-gamma t) (a cos omega t + b sin omega t) + c, to the samples with t >= `t0`:
 /// (period 2 pi / omega, decay rate gamma), or None when no oscillation fits. For each (omega,
@@ -255,71 +279,249 @@ pub fn shape(s: &Snapshot, drop: u32) -> Shape {
 /// and the first half period is the non-modal start of the eq. 18 field; crossings of D - mean(D)
 /// (the old estimator) moved by up to 11% on a synthetic damped sine with this case's decay.
 pub fn fit_damped(t: &[f64], d: &[f64], t0: f64, omega0: f64) -> Option<(f64, f64)> {
-    let pts: Vec<(f64, f64)> = t.iter().zip(d).filter(|(t, _)| **t >= t0).map(|(t, d)| (*t, *d)).collect();
-    if pts.len() < 8 {
-        return None;
-    }
-    let resid = |w: f64, g: f64| -> f64 {
-        let mut m = [[0.0f64; 3]; 3];
-        let mut v = [0.0f64; 3];
-        for &(t, y) in &pts {
-            let e = (-g * (t - t0)).exp();
-            let f = [e * (w * t).cos(), e * (w * t).sin(), 1.0];
-            for i in 0..3 {
-                v[i] += f[i] * y;
-                for j in 0..3 {
-                    m[i][j] += f[i] * f[j];
-                }
-            }
-        }
-        let Some(x) = solve3(m, v) else { return f64::INFINITY };
-        pts.iter()
-            .map(|&(t, y)| {
-                let e = (-g * (t - t0)).exp();
-                let r = y - e * (x[0] * (w * t).cos() + x[1] * (w * t).sin()) - x[2];
-                r * r
-            })
-            .sum()
-    };
-    let (mut w_lo, mut w_hi, mut g_lo, mut g_hi) = (0.4 * omega0, 2.5 * omega0, 0.0, 3.0 * omega0);
-    let mut best = (f64::INFINITY, omega0, 0.0);
-    for _ in 0..3 {
-        let nw = 80;
-        for iw in 0..=nw {
-            let w = w_lo + (w_hi - w_lo) * iw as f64 / nw as f64;
-            for ig in 0..=40 {
-                let g = g_lo + (g_hi - g_lo) * ig as f64 / 40.0;
-                let r = resid(w, g);
-                if r < best.0 {
-                    best = (r, w, g);
-                }
-            }
-        }
-        let (dw, dg) = (2.0 * (w_hi - w_lo) / nw as f64, 2.0 * (g_hi - g_lo) / 40.0);
-        (w_lo, w_hi, g_lo, g_hi) = (best.1 - dw, best.1 + dw, (best.2 - dg).max(0.0), best.2 + dg);
-    }
-    let (_, w, g) = best;
-    // a best omega on the edge of the first grid is no oscillation
-    (w > 0.41 * omega0 && w < 2.49 * omega0 && best.0.is_finite()).then(|| (2.0 * std::f64::consts::PI / w, g))
+    fit_damped_with(t, d, t0, omega0, Offset::Constant).map(|f| (f.period, f.decay))
 }
 
-/// Solve a 3 x 3 system by Cramer's rule; None when singular.
-fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(m);
-    if !(d.abs() > 1e-300) {
+/// [`fit_damped`] with a choice of offset model. [`Offset::Relaxing`] adds
+/// d e^(-beta (t - t0)) to the constant, linear in d for each beta, so the scan gains a third axis:
+/// beta on a logarithmic grid from 0.02 to 3 omega0 (a relaxation over 8 periods down to one
+/// over a twentieth of one), refined with omega and gamma. The relaxing model is the one that
+/// follows a drop whose mean shape is still settling while it oscillates (the better-conditioned
+/// droplet at 100 across, docs/validation.md), where a constant offset misfits and the period
+/// then moves with the fit's start.
+pub fn fit_damped_with(t: &[f64], d: &[f64], t0: f64, omega0: f64, offset: Offset) -> Option<DampedFit> {
+    // a sample at the start itself, up to rounding of the recorded times, is in
+    let from = t0 - 1e-6 * t0.abs();
+    let pts: Vec<(f64, f64)> = t.iter().zip(d).filter(|(t, _)| **t >= from).map(|(t, d)| (*t, *d)).collect();
+    let relaxing = offset == Offset::Relaxing;
+    if pts.len() < if relaxing { 10 } else { 8 } {
         return None;
     }
-    let mut x = [0.0; 3];
-    for (k, xk) in x.iter_mut().enumerate() {
-        let mut a = m;
-        for i in 0..3 {
-            a[i][k] = v[i];
+    let n = if relaxing { 4 } else { 3 };
+    // Sum of squared residuals of the linear least-squares fit on a grid of (omega, gamma,
+    // log(beta / omega0)): the oscillatory columns are computed once per (omega, gamma), the
+    // relaxing column once per beta.
+    let scan = |ws: &[f64], gs: &[f64], lbs: &[f64]| -> Vec<f64> {
+        let relax: Vec<Vec<f64>> =
+            lbs.iter().map(|lb| pts.iter().map(|&(t, _)| (-omega0 * lb.exp() * (t - t0)).exp()).collect()).collect();
+        let mut out = Vec::with_capacity(ws.len() * gs.len() * lbs.len());
+        let mut osc = vec![[0.0f64; 2]; pts.len()];
+        for &w in ws {
+            for &g in gs {
+                for (o, &(t, _)) in osc.iter_mut().zip(&pts) {
+                    let e = (-g * (t - t0)).exp();
+                    *o = [e * (w * t).cos(), e * (w * t).sin()];
+                }
+                for rc in &relax {
+                    let col = |k: usize| [osc[k][0], osc[k][1], 1.0, if relaxing { rc[k] } else { 0.0 }];
+                    let mut m = [[0.0f64; 4]; 4];
+                    let mut v = [0.0f64; 4];
+                    for (k, &(_, y)) in pts.iter().enumerate() {
+                        let f = col(k);
+                        for i in 0..n {
+                            v[i] += f[i] * y;
+                            for j in 0..n {
+                                m[i][j] += f[i] * f[j];
+                            }
+                        }
+                    }
+                    out.push(match solve_small(m, v, n) {
+                        Some(x) => pts
+                            .iter()
+                            .enumerate()
+                            .map(|(k, &(_, y))| {
+                                let f = col(k);
+                                let r = y - (0..n).map(|i| x[i] * f[i]).sum::<f64>();
+                                r * r
+                            })
+                            .sum(),
+                        None => f64::INFINITY,
+                    });
+                }
+            }
         }
-        *xk = det(a) / d;
+        out
+    };
+    let axis = |lo: f64, hi: f64, m: usize| -> Vec<f64> {
+        if m == 0 {
+            vec![lo]
+        } else {
+            (0..=m).map(|i| lo + (hi - lo) * i as f64 / m as f64).collect()
+        }
+    };
+    // The first grid: omega 0.4 to 2.5 omega0, gamma 0 to 3 omega0, beta 0.02 to 3 omega0 (a
+    // relaxation over 8 periods down to one over a twentieth of one).
+    let (w_lo, w_hi, g_lo, g_hi) = (0.4 * omega0, 2.5 * omega0, 0.0, 3.0 * omega0);
+    let (lb_lo, lb_hi) = if relaxing { ((0.02f64).ln(), 3f64.ln()) } else { (0.0, 0.0) };
+    let (nw, ng, nb) = if relaxing { (42, 24, 16) } else { (80, 40, 0) };
+    let (ws, gs, lbs) = (axis(w_lo, w_hi, nw), axis(g_lo, g_hi, ng), axis(lb_lo, lb_hi, nb));
+    let coarse = scan(&ws, &gs, &lbs);
+    let at = |iw: usize, ig: usize, ib: usize| coarse[(iw * gs.len() + ig) * lbs.len() + ib];
+    // Starting points: the first grid's best point for the constant model (two dimensions, one
+    // basin in practice); for the relaxing model its eight best local minima, as the third axis
+    // makes separate basins common (a relaxing offset can trade against the decay).
+    let mut starts: Vec<(f64, usize, usize, usize)> = Vec::new();
+    for iw in 0..ws.len() {
+        for ig in 0..gs.len() {
+            for ib in 0..lbs.len() {
+                let r = at(iw, ig, ib);
+                let is_min = !relaxing
+                    || (-1i64..=1).all(|a| {
+                        (-1i64..=1).all(|b| {
+                            (-1i64..=1).all(|c| {
+                                let (jw, jg, jb) = (iw as i64 + a, ig as i64 + b, ib as i64 + c);
+                                jw < 0
+                                    || jg < 0
+                                    || jb < 0
+                                    || jw >= ws.len() as i64
+                                    || jg >= gs.len() as i64
+                                    || jb >= lbs.len() as i64
+                                    || (a, b, c) == (0, 0, 0)
+                                    || at(jw as usize, jg as usize, jb as usize) >= r
+                            })
+                        })
+                    });
+                if r.is_finite() && is_min {
+                    starts.push((r, iw, ig, ib));
+                }
+            }
+        }
+    }
+    starts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    starts.truncate(if relaxing { 16 } else { 1 });
+    // (residual, omega, gamma, log beta, inside the first grid's omega range)
+    let mut starts: Vec<(f64, f64, f64, f64, bool)> =
+        starts.into_iter().map(|(r, iw, ig, ib)| (r, ws[iw], gs[ig], lbs[ib], iw > 0 && iw < nw)).collect();
+    if relaxing {
+        // and the constant-offset fit, with any beta (d = 0 there): so the relaxing fit is never
+        // worse than the constant one, the model it contains
+        if let Some(c) = fit_damped_with(t, d, t0, omega0, Offset::Constant) {
+            starts.push((f64::INFINITY, 2.0 * std::f64::consts::PI / c.period, c.decay, 0.5 * (lb_lo + lb_hi), true));
+        }
+    }
+    let (dw0, dg0, db0) =
+        ((w_hi - w_lo) / nw as f64, (g_hi - g_lo) / ng as f64, if nb == 0 { 0.0 } else { (lb_hi - lb_lo) / nb as f64 });
+    let mut best = (f64::INFINITY, omega0, 0.0, 0.0, false);
+    for &(r0, w_s, g_s, lb_s, inside) in &starts {
+        let b = if relaxing {
+            // a simplex search from the grid point (three nonlinear parameters, the linear ones
+            // solved at each point); beta kept inside the first grid's range
+            let f = |x: [f64; 3]| {
+                if x[1] < 0.0 || x[2] < lb_lo || x[2] > lb_hi {
+                    f64::INFINITY
+                } else {
+                    scan(&[x[0]], &[x[1]], &[x[2]])[0]
+                }
+            };
+            let (x, r) = nelder_mead(f, [w_s, g_s, lb_s], [0.5 * dw0, 0.5 * dg0, 0.5 * db0]);
+            (r, x[0], x[1], x[2])
+        } else {
+            // refine: a finer grid over two cells either side of the best point, twice
+            let mut b = (r0, w_s, g_s, lb_s);
+            let (mut dw, mut dg) = (dw0, dg0);
+            for _ in 0..2 {
+                let ws = axis(b.1 - 2.0 * dw, b.1 + 2.0 * dw, nw);
+                let gs = axis((b.2 - 2.0 * dg).max(0.0), b.2 + 2.0 * dg, ng);
+                let r = scan(&ws, &gs, &lbs);
+                for (k, &rk) in r.iter().enumerate() {
+                    if rk < b.0 {
+                        b = (rk, ws[k / gs.len()], gs[k % gs.len()], lbs[0]);
+                    }
+                }
+                (dw, dg) = ((ws[nw] - ws[0]) / nw as f64, (gs[ng] - gs[0]) / ng as f64);
+            }
+            b
+        };
+        if b.0 < best.0 {
+            // a start on the edge of the first grid's omega range is no oscillation
+            best = (b.0, b.1, b.2, b.3, inside);
+        }
+    }
+    let (r, w, g, lb, inside) = best;
+    (inside && w > 0.41 * omega0 && w < 2.49 * omega0 && r.is_finite()).then(|| DampedFit {
+        period: 2.0 * std::f64::consts::PI / w,
+        decay: g,
+        relax_rate: if relaxing { omega0 * lb.exp() } else { 0.0 },
+        rms: (r / pts.len() as f64).sqrt(),
+    })
+}
+
+/// Minimise `f` over three parameters by the Nelder-Mead simplex method from `x0` with initial
+/// steps `step`, until the simplex's values agree to 1e-12 relative or after 600 evaluations:
+/// (argmin, minimum).
+fn nelder_mead(f: impl Fn([f64; 3]) -> f64, x0: [f64; 3], step: [f64; 3]) -> ([f64; 3], f64) {
+    let mut simplex: Vec<([f64; 3], f64)> = (0..4)
+        .map(|k| {
+            let mut x = x0;
+            if k > 0 {
+                x[k - 1] += step[k - 1];
+            }
+            (x, f(x))
+        })
+        .collect();
+    let mut evals = 4;
+    let lerp = |a: [f64; 3], b: [f64; 3], t: f64| {
+        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])]
+    };
+    while evals < 600 {
+        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let (lo, hi) = (simplex[0].1, simplex[3].1);
+        if hi.is_finite() && hi - lo <= 1e-12 * lo.abs() {
+            break;
+        }
+        let c = (0..3).fold([0.0; 3], |c, k| lerp(c, simplex[k].0, 1.0 / (k as f64 + 1.0)));
+        let worst = simplex[3];
+        let xr = lerp(worst.0, c, 2.0);
+        let fr = f(xr);
+        evals += 1;
+        if fr < simplex[0].1 {
+            let xe = lerp(worst.0, c, 3.0);
+            let fe = f(xe);
+            evals += 1;
+            simplex[3] = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr < simplex[2].1 {
+            simplex[3] = (xr, fr);
+        } else {
+            let xc = if fr < worst.1 { lerp(worst.0, c, 1.5) } else { lerp(worst.0, c, 0.5) };
+            let fc = f(xc);
+            evals += 1;
+            if fc < worst.1.min(fr) {
+                simplex[3] = (xc, fc);
+            } else {
+                let best = simplex[0].0;
+                for v in simplex.iter_mut().skip(1) {
+                    v.0 = lerp(best, v.0, 0.5);
+                    v.1 = f(v.0);
+                }
+                evals += 3;
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+    simplex[0]
+}
+
+/// Solve the leading `n` x `n` block (n <= 4) of a symmetric system by Gaussian elimination
+/// with partial pivoting; None when singular.
+fn solve_small(mut m: [[f64; 4]; 4], mut v: [f64; 4], n: usize) -> Option<[f64; 4]> {
+    for k in 0..n {
+        let p = (k..n).max_by(|&a, &b| m[a][k].abs().total_cmp(&m[b][k].abs()))?;
+        if !(m[p][k].abs() > 1e-300) {
+            return None;
+        }
+        m.swap(k, p);
+        v.swap(k, p);
+        for i in k + 1..n {
+            let f = m[i][k] / m[k][k];
+            for j in k..n {
+                m[i][j] -= f * m[k][j];
+            }
+            v[i] -= f * v[k];
+        }
+    }
+    let mut x = [0.0; 4];
+    for k in (0..n).rev() {
+        x[k] = (v[k] - (k + 1..n).map(|j| m[k][j] * x[j]).sum::<f64>()) / m[k][k];
     }
     Some(x)
 }
@@ -366,6 +568,17 @@ pub struct DropletResult {
     /// (this case's amplitude falls to 15% in a period) leaves few cycles above the particle
     /// noise, and a spread above the bound makes the error figure inconclusive.
     pub window_spread: f64,
+    /// RMS residual of the period fit (units of the deformation).
+    pub fit_rms: f64,
+    /// The same fit with a relaxing offset ([`Offset::Relaxing`]), reported beside the
+    /// validation's (which judges by the constant-offset fit): period (s), error against the
+    /// viscous mode, spread over the fit starts (over T_visc), relaxation rate (1/s) and RMS
+    /// residual; NaN where no oscillation fits.
+    pub period_relaxing: f64,
+    pub rel_error_viscous_relaxing: f64,
+    pub window_spread_relaxing: f64,
+    pub relax_rate: f64,
+    pub fit_rms_relaxing: f64,
     /// Fitted amplitude decay rate gamma of the deformation (1/s).
     pub decay_rate: f64,
     /// Decay rate of the viscous normal mode (1/s).
@@ -403,10 +616,7 @@ pub fn run_with(
     keep_snapshots: bool,
 ) -> Result<DropletResult> {
     let sc = scene(sigma, resolution, periods)?.with_overrides(sets)?;
-    let r = R_OVER_L * sc.domain.size[0];
-    let t_lamb = lamb_period(r, sc.phases[1].density, sc.phases[0].density, sigma);
-    let (t_visc, visc_decay) = viscous_mode(r, sc.phases[1].density, sc.phases[1].viscosity, sigma)
-        .ok_or_else(|| anyhow::anyhow!("droplet sigma = {sigma}: the viscous mode-2 root was not found"))?;
+    let (t_lamb, t_visc, visc_decay) = reference_modes(&sc, sigma)?;
     let dr = sc.spacing();
     let mut history = Vec::new();
     let mut snaps = Vec::new();
@@ -426,17 +636,22 @@ pub fn run_with(
     })?;
     let t: Vec<f64> = history.iter().map(|h| h.t).collect();
     let dd: Vec<f64> = history.iter().map(|h| h.deformation).collect();
-    let Some((period, decay)) = fit_damped(&t, &dd, FIT_START * t_lamb, 2.0 * std::f64::consts::PI / t_lamb) else {
+    let w0 = 2.0 * std::f64::consts::PI / t_lamb;
+    let Some(fit) = fit_damped_with(&t, &dd, FIT_START * t_lamb, w0, Offset::Constant) else {
         bail!("droplet sigma = {sigma}: no damped oscillation fits the deformation over {periods} periods");
     };
-    let mut periods_fitted = vec![period];
-    for f in FIT_STARTS_SPREAD {
-        if let Some((p, _)) = fit_damped(&t, &dd, f * t_lamb, 2.0 * std::f64::consts::PI / t_lamb) {
-            periods_fitted.push(p);
-        }
-    }
-    let spread = periods_fitted.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
-        - periods_fitted.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    // the period's range over the fit starts (s), for either offset model
+    let spread_of = |first: f64, offset: Offset| {
+        let mut p = vec![first];
+        p.extend(
+            FIT_STARTS_SPREAD.iter().filter_map(|f| fit_damped_with(&t, &dd, f * t_lamb, w0, offset)).map(|f| f.period),
+        );
+        p.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)) - p.iter().fold(f64::INFINITY, |a, &b| a.min(b))
+    };
+    let spread = spread_of(fit.period, Offset::Constant);
+    let relaxed = fit_damped_with(&t, &dd, FIT_START * t_lamb, w0, Offset::Relaxing);
+    let spread_relaxing = relaxed.map_or(f64::NAN, |f| spread_of(f.period, Offset::Relaxing));
+    let (period, decay) = (fit.period, fit.decay);
     let last = &res.last;
     let sh = shape(last, 1);
     let (gas_in, drop_out) = mixing(last, &sh, 1, 1.5 * dr);
@@ -451,6 +666,12 @@ pub fn run_with(
         period_viscous: t_visc,
         rel_error_viscous: (period - t_visc) / t_visc,
         window_spread: spread / t_visc,
+        fit_rms: fit.rms,
+        period_relaxing: relaxed.map_or(f64::NAN, |f| f.period),
+        rel_error_viscous_relaxing: relaxed.map_or(f64::NAN, |f| (f.period - t_visc) / t_visc),
+        window_spread_relaxing: spread_relaxing / t_visc,
+        relax_rate: relaxed.map_or(f64::NAN, |f| f.relax_rate),
+        fit_rms_relaxing: relaxed.map_or(f64::NAN, |f| f.rms),
         decay_rate: decay,
         decay_rate_viscous: visc_decay,
         gas_inside_drop: gas_in,
@@ -462,6 +683,93 @@ pub fn run_with(
         history,
         snapshots: snaps,
     })
+}
+
+/// Fit starts of [`refit`] (in Lamb periods): the validation's, its spread's and one more.
+pub const REFIT_STARTS: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
+
+/// One offset model's refit of a recorded history ([`refit`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Refit {
+    pub offset: Offset,
+    /// (T_fit - T_visc) / T_visc from each of [`REFIT_STARTS`] (NaN where no oscillation fits).
+    pub rel_error_viscous: [f64; 4],
+    /// Range of the first three over T_visc, as the validation's `window_spread`.
+    pub window_spread: f64,
+    /// Decay rate, relaxation rate (1/s) and RMS residual of the fit from 0.25 T_Lamb.
+    pub decay_rate: f64,
+    pub relax_rate: f64,
+    pub rms: f64,
+}
+
+/// Read a deformation history written by [`write_outputs`] (droplet_history_sigma*.csv:
+/// t, t_over_T_lamb, deformation): the samples (t, D) and the T_Lamb the run used.
+pub fn read_history(text: &str) -> Result<(Vec<f64>, Vec<f64>, f64)> {
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("");
+    if header.trim() != "t,t_over_T_lamb,deformation" {
+        bail!("not a droplet history (header `{header}`, expected `t,t_over_T_lamb,deformation`)");
+    }
+    let (mut t, mut d, mut t_lamb) = (Vec::new(), Vec::new(), f64::NAN);
+    for (k, l) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let c: Vec<f64> = l
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| anyhow::anyhow!("history line {}: `{l}` is not three numbers", k + 2))?;
+        if c.len() != 3 || !c.iter().all(|x| x.is_finite()) {
+            bail!("history line {}: `{l}` is not three finite numbers", k + 2);
+        }
+        if c[1] > 0.0 && t_lamb.is_nan() {
+            t_lamb = c[0] / c[1];
+        }
+        t.push(c[0]);
+        d.push(c[2]);
+    }
+    if t.windows(2).any(|w| !(w[1] > w[0])) {
+        bail!("history times do not increase");
+    }
+    if !(t_lamb > 0.0) {
+        bail!("history has no sample after t = 0 to read T_Lamb from");
+    }
+    Ok((t, d, t_lamb))
+}
+
+/// Refit a recorded deformation history with both offset models from each of [`REFIT_STARTS`],
+/// against the viscous period `t_visc` (s), with Lamb's `t_lamb` (s) setting the fit's time
+/// scale and starts: the estimator of the validation applied after the fact, so that a run's
+/// history can be judged with the relaxing offset without rerunning it.
+pub fn refit(t: &[f64], d: &[f64], t_lamb: f64, t_visc: f64) -> [Refit; 2] {
+    let w0 = 2.0 * std::f64::consts::PI / t_lamb;
+    [Offset::Constant, Offset::Relaxing].map(|offset| {
+        let fits = REFIT_STARTS.map(|s| fit_damped_with(t, d, s * t_lamb, w0, offset));
+        let err = fits.map(|f| f.map_or(f64::NAN, |f| (f.period - t_visc) / t_visc));
+        let first3 = &err[..3];
+        let spread = if first3.iter().all(|e| e.is_finite()) {
+            first3.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+                - first3.iter().fold(f64::INFINITY, |a, &b| a.min(b))
+        } else {
+            f64::NAN
+        };
+        Refit {
+            offset,
+            rel_error_viscous: err,
+            window_spread: spread,
+            decay_rate: fits[0].map_or(f64::NAN, |f| f.decay),
+            relax_rate: fits[0].map_or(f64::NAN, |f| f.relax_rate),
+            rms: fits[0].map_or(f64::NAN, |f| f.rms),
+        }
+    })
+}
+
+/// The references of a droplet scene `sc` at surface tension `sigma`: Lamb's period, the viscous
+/// mode's period (s) and its decay rate (1/s).
+pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
+    let r = R_OVER_L * sc.domain.size[0];
+    let t_lamb = lamb_period(r, sc.phases[1].density, sc.phases[0].density, sigma);
+    let (t_visc, decay) = viscous_mode(r, sc.phases[1].density, sc.phases[1].viscosity, sigma)
+        .ok_or_else(|| anyhow::anyhow!("droplet sigma = {sigma}: the viscous mode-2 root was not found"))?;
+    Ok((t_lamb, t_visc, decay))
 }
 
 /// Write the sweep table, the period-vs-sigma chart, deformation histories and the snapshots.
@@ -484,6 +792,12 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 r.particles as f64,
                 r.wall_seconds,
                 r.window_spread,
+                r.fit_rms,
+                r.period_relaxing,
+                r.rel_error_viscous_relaxing,
+                r.window_spread_relaxing,
+                r.relax_rate,
+                r.fit_rms_relaxing,
             ]
         })
         .collect();
@@ -504,6 +818,12 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 "particles",
                 "wall_s",
                 "window_spread",
+                "fit_rms",
+                "period_relaxing",
+                "rel_error_viscous_relaxing",
+                "window_spread_relaxing",
+                "relax_rate",
+                "fit_rms_relaxing",
             ],
             &rows,
         )
@@ -613,6 +933,85 @@ mod tests {
                 assert!((p - t_true).abs() < 3e-3 * t_true, "decay {gamma_t}, offset {offset}: period {p}");
                 assert!((g - gamma_t / t_true).abs() < 0.02 + 0.02 * gamma_t, "decay {gamma_t}: fitted {g}");
             }
+        }
+    }
+
+    /// A damped sine riding on a relaxing offset (0.4 of the first amplitude, relaxing at
+    /// 0.3 omega, this case's decay, lattice-like noise): the relaxing model recovers the period
+    /// and the relaxation rate; the constant model, which cannot follow the offset, misses the
+    /// period by more than the bound (so the signal tells the models apart).
+    #[test]
+    fn fit_of_a_damped_sine_on_a_relaxing_offset() {
+        let t_true = 1.0794;
+        let w = 2.0 * std::f64::consts::PI / t_true;
+        let (gamma, beta) = (1.92 / t_true, 0.3 * w);
+        let t: Vec<f64> = (0..=125).map(|k| k as f64 / 50.0).collect();
+        let d: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(k, &t)| {
+                (-gamma * t).exp() * (w * t).sin() + 0.4 * (-beta * t).exp() - 0.02
+                    + 2e-3 * if k % 2 == 0 { -1.0 } else { 1.0 }
+            })
+            .collect();
+        let w0 = 2.0 * std::f64::consts::PI;
+        let f = fit_damped_with(&t, &d, 0.25, w0, Offset::Relaxing).unwrap();
+        assert!((f.period / t_true - 1.0).abs() < 3e-3, "relaxing: period {}", f.period);
+        assert!((f.decay / gamma - 1.0).abs() < 0.05, "relaxing: decay {} vs {gamma}", f.decay);
+        assert!((f.relax_rate / beta - 1.0).abs() < 0.1, "relaxing: rate {} vs {beta}", f.relax_rate);
+        assert!(f.rms < 2.5e-3, "relaxing: rms {}", f.rms);
+        let c = fit_damped_with(&t, &d, 0.25, w0, Offset::Constant).unwrap();
+        assert!((c.period / t_true - 1.0).abs() > 0.03, "constant: period {}", c.period);
+        assert!(c.rms > 3.0 * f.rms, "constant: rms {} vs {}", c.rms, f.rms);
+    }
+
+    /// The relaxing-offset fit against an independent one: scipy's least_squares from 84
+    /// starting points (scripts/droplet/refit_offset.py, model "relax") on the four recorded CPU
+    /// histories of the better-conditioned drop (40-100 across), fitted from 0.25, 0.5 and 0.75
+    /// T_Lamb. Four of those twelve fits are left out: there the script's free beta came out
+    /// negative (-17 to -44 1/s, a growing term on the run's last samples), which this fit
+    /// excludes (beta stays in 0.02-3 omega0), and it finds a different minimum. The constant
+    /// model is checked against the script's "const" rows, the validation's own periods.
+    #[test]
+    fn relaxing_fit_repeats_the_scipy_refit_of_the_recorded_histories() {
+        let (t_lamb, t_visc) = (0.20836424, 0.21083968);
+        let refit = include_str!("../../docs/results/droplet-conditioning-interface-refit-cpu.csv");
+        let reference = |run: &str, model: &str, col: usize| -> f64 {
+            let row = refit.lines().find(|l| l.starts_with(&format!("{run},{model},"))).unwrap();
+            row.split(',').nth(col).unwrap().parse().unwrap()
+        };
+        for (n, text) in [
+            ("40", include_str!("../../docs/results/droplet-conditioning-interface-history-40-cpu.csv")),
+            ("60", include_str!("../../docs/results/droplet-conditioning-interface-history-60-cpu.csv")),
+            ("80", include_str!("../../docs/results/droplet-conditioning-interface-history-80-cpu.csv")),
+            ("100", include_str!("../../docs/results/droplet-conditioning-interface-history-100-cpu.csv")),
+        ] {
+            let (t, d): (Vec<f64>, Vec<f64>) = text
+                .lines()
+                .skip(1)
+                .map(|l| {
+                    let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                    (c[0], c[2])
+                })
+                .unzip();
+            let w0 = 2.0 * std::f64::consts::PI / t_lamb;
+            for (k, start) in [(2, 0.25), (3, 0.5), (4, 0.75)] {
+                for (model, offset) in [("relax", Offset::Relaxing), ("const", Offset::Constant)] {
+                    // the fits where the script's beta came out negative
+                    if model == "relax" && matches!((n, k), ("80", 3) | ("40" | "60" | "80", 4)) {
+                        continue;
+                    }
+                    let f = fit_damped_with(&t, &d, start * t_lamb, w0, offset).unwrap();
+                    let (err, want) = (f.period / t_visc - 1.0, reference(n, model, k));
+                    assert!(
+                        (err - want).abs() < 5e-4,
+                        "{n} across, {model} from {start} T: {err:+.5} vs scipy {want:+.5}"
+                    );
+                }
+            }
+            let f = fit_damped_with(&t, &d, 0.25 * t_lamb, w0, Offset::Relaxing).unwrap();
+            let rms = reference(n, "relax", 8);
+            assert!((f.rms / rms - 1.0).abs() < 1e-3, "{n} across: rms {} vs scipy {rms}", f.rms);
         }
     }
 
