@@ -630,6 +630,7 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
 
 /// `validate droplet --refit`: the period fits of recorded histories, both offset models.
 fn refit_droplet(a: &ValidateArgs) -> Result<()> {
+    use crate::output::plots;
     use crate::validate::droplet;
     let sigma = match a.sigma[..] {
         [] => 1.0,
@@ -663,8 +664,42 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     );
     println!("history                        offset    from 0.25  0.5       0.75      1.0       spread   decay/s  beta/s   rms");
     let mut csv_text = String::from("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms\n");
+    let mut charts = Vec::new();
     for (label, t, d) in &histories {
-        for f in droplet::refit(t, d, t_lamb, t_visc) {
+        let fits = droplet::refit(t, d, t_lamb, t_visc);
+        // the history and both fits from 0.25 T_Lamb, over T_Lamb
+        let mut series = vec![plots::Series {
+            label: "recorded deformation".into(),
+            points: t.iter().zip(d).map(|(t, d)| (t / t_lamb, *d)).collect(),
+            style: plots::Style::Points,
+        }];
+        for f in &fits {
+            if let Some(fit) = f.fit {
+                let (name, style) = if f.offset == droplet::Offset::Constant {
+                    ("constant offset", plots::Style::Dashed)
+                } else {
+                    ("relaxing offset", plots::Style::Line)
+                };
+                series.push(plots::Series {
+                    label: format!("{name}: {:+.1}% vs T_visc", 100.0 * f.rel_error_viscous[0]),
+                    points: t.iter().filter(|&&t| t >= fit.t0).map(|&t| (t / t_lamb, fit.eval(t))).collect(),
+                    style,
+                });
+            }
+        }
+        let png = out.join(format!("droplet_refit_{label}.png"));
+        plots::line_chart(
+            &png,
+            &plots::Chart {
+                title: format!("{label}: period fits from 0.25 T_Lamb"),
+                x_label: "t / T_Lamb".into(),
+                y_label: "deformation (Sxx - Syy)/(Sxx + Syy)".into(),
+                series,
+                ..Default::default()
+            },
+        )?;
+        charts.push(png);
+        for f in fits {
             let model = if f.offset == droplet::Offset::Constant { "const" } else { "relax" };
             let e = f.rel_error_viscous;
             println!(
@@ -679,7 +714,11 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         }
     }
     crate::output::write_atomic(&out.join("droplet_refit.csv"), csv_text.as_bytes())?;
-    println!("written {}", out.join("droplet_refit.csv").display());
+    println!(
+        "written {} and {} chart(s) droplet_refit_<history>.png",
+        out.join("droplet_refit.csv").display(),
+        charts.len()
+    );
     Ok(())
 }
 

@@ -350,4 +350,6 @@ fn droplet_refit_of_a_recorded_history() {
         let err: f64 = row[2].parse().unwrap();
         assert!((err - want).abs() < 5e-4, "{model}: {err} vs {want}");
     }
+    let png = tmp.path().join("droplet_refit_droplet-conditioning-interface-history-100-cpu.png");
+    assert!(std::fs::metadata(&png).map(|m| m.len() > 10_000).unwrap_or(false), "no chart {}", png.display());
 }

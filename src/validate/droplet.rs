@@ -265,6 +265,21 @@ pub struct DampedFit {
     pub relax_rate: f64,
     /// Root-mean-square residual of the fit (units of D).
     pub rms: f64,
+    /// The fit's start t0 (s) and its amplitudes (a, b, c, d): see [`DampedFit::eval`].
+    pub t0: f64,
+    pub amplitudes: [f64; 4],
+}
+
+impl DampedFit {
+    /// The fitted model at time `t` (s):
+    /// e^(-gamma (t - t0)) (a cos omega t + b sin omega t) + c + d e^(-beta (t - t0)).
+    pub fn eval(&self, t: f64) -> f64 {
+        let w = 2.0 * std::f64::consts::PI / self.period;
+        let [a, b, c, d] = self.amplitudes;
+        (-self.decay * (t - self.t0)).exp() * (a * (w * t).cos() + b * (w * t).sin())
+            + c
+            + d * (-self.relax_rate * (t - self.t0)).exp()
+    }
 }
 
 /// Least-squares fit of a damped oscillation about an offset,
@@ -438,11 +453,31 @@ pub fn fit_damped_with(t: &[f64], d: &[f64], t0: f64, omega0: f64, offset: Offse
         }
     }
     let (r, w, g, lb, inside) = best;
-    (inside && w > 0.41 * omega0 && w < 2.49 * omega0 && r.is_finite()).then(|| DampedFit {
+    if !(inside && w > 0.41 * omega0 && w < 2.49 * omega0 && r.is_finite()) {
+        return None;
+    }
+    let beta = if relaxing { omega0 * lb.exp() } else { 0.0 };
+    // the amplitudes at the optimum (the scan keeps only residuals)
+    let mut m = [[0.0f64; 4]; 4];
+    let mut v = [0.0f64; 4];
+    for &(t, y) in &pts {
+        let e = (-g * (t - t0)).exp();
+        let f = [e * (w * t).cos(), e * (w * t).sin(), 1.0, (-beta * (t - t0)).exp()];
+        for i in 0..n {
+            v[i] += f[i] * y;
+            for j in 0..n {
+                m[i][j] += f[i] * f[j];
+            }
+        }
+    }
+    let amplitudes = solve_small(m, v, n)?;
+    Some(DampedFit {
         period: 2.0 * std::f64::consts::PI / w,
         decay: g,
-        relax_rate: if relaxing { omega0 * lb.exp() } else { 0.0 },
+        relax_rate: beta,
         rms: (r / pts.len() as f64).sqrt(),
+        t0,
+        amplitudes,
     })
 }
 
@@ -700,6 +735,8 @@ pub struct Refit {
     pub decay_rate: f64,
     pub relax_rate: f64,
     pub rms: f64,
+    /// The fit from 0.25 T_Lamb itself (None where no oscillation fits).
+    pub fit: Option<DampedFit>,
 }
 
 /// Read a deformation history written by [`write_outputs`] (droplet_history_sigma*.csv:
@@ -758,6 +795,7 @@ pub fn refit(t: &[f64], d: &[f64], t_lamb: f64, t_visc: f64) -> [Refit; 2] {
             decay_rate: fits[0].map_or(f64::NAN, |f| f.decay),
             relax_rate: fits[0].map_or(f64::NAN, |f| f.relax_rate),
             rms: fits[0].map_or(f64::NAN, |f| f.rms),
+            fit: fits[0],
         }
     })
 }
@@ -960,6 +998,10 @@ mod tests {
         assert!((f.decay / gamma - 1.0).abs() < 0.05, "relaxing: decay {} vs {gamma}", f.decay);
         assert!((f.relax_rate / beta - 1.0).abs() < 0.1, "relaxing: rate {} vs {beta}", f.relax_rate);
         assert!(f.rms < 2.5e-3, "relaxing: rms {}", f.rms);
+        // the returned amplitudes reproduce the fit's residual
+        let pts: Vec<(f64, f64)> = t.iter().zip(&d).filter(|(t, _)| **t >= 0.25).map(|(t, d)| (*t, *d)).collect();
+        let rms = (pts.iter().map(|&(t, y)| (y - f.eval(t)).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
+        assert!((rms / f.rms - 1.0).abs() < 1e-6, "eval rms {rms} vs {}", f.rms);
         let c = fit_damped_with(&t, &d, 0.25, w0, Offset::Constant).unwrap();
         assert!((c.period / t_true - 1.0).abs() > 0.03, "constant: period {}", c.period);
         assert!(c.rms > 3.0 * f.rms, "constant: rms {} vs {}", c.rms, f.rms);
