@@ -190,6 +190,15 @@ pub struct ValidateArgs {
     /// Droplet: surface-tension coefficients of the sweep, N/m (default 0.25,0.5,1,2,4).
     #[arg(long, value_delimiter = ',')]
     pub sigma: Vec<f64>,
+    /// Droplet: capillary number Ca = mu_D u0 / sigma, which sets u0 at each sigma (default 0.065,
+    /// the paper's).
+    #[arg(long, value_name = "CA")]
+    pub ca: Option<f64>,
+    /// Droplet: Ca^2/We = mu_D^2 / (R sigma rho_D) = Oh^2, which sets the drop's viscosity at
+    /// each sigma, the gas's a hundredth of it (default 0.055, the paper's; the better-conditioned
+    /// case of docs/validation.md is --ca 0.04875 --ca2-over-we 0.0034375: u0 x 3, viscosities / 4).
+    #[arg(long, value_name = "OH2")]
+    pub ca2_over_we: Option<f64>,
     /// Droplet: refit recorded deformation histories (droplet_history_sigma*.csv of an earlier
     /// run) instead of running: both offset models (constant, as the validation, and relaxing)
     /// from 0.25 / 0.5 / 0.75 / 1 T_Lamb, against the references of the scene with one --sigma
@@ -555,6 +564,7 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     if !(periods >= 1.5) {
         bail!("--periods {periods}: run at least 1.5 periods so the deformation crosses zero 3 times");
     }
+    let numbers = droplet_numbers(a)?;
     let sigmas = if a.sigma.is_empty() { droplet::SWEEP.to_vec() } else { a.sigma.clone() };
     if let Some(s) = sigmas.iter().find(|s| !(**s > 0.0)) {
         bail!("--sigma {s}: surface-tension coefficients must be positive (N/m)");
@@ -574,7 +584,7 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
          gas in  drop out  wall s"
     );
     for (k, &sg) in sigmas.iter().enumerate() {
-        let r = droplet::run_with(sg, res, periods, &a.sets, &opts, k == sigmas.len() / 2)?;
+        let r = droplet::run_numbers(sg, res, periods, &numbers, &a.sets, &opts, k == sigmas.len() / 2)?;
         println!(
             "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<8.4} {:<+16.4} {:<8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
             sg,
@@ -628,6 +638,17 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     Ok(())
 }
 
+/// The droplet's dimensionless numbers from --ca / --ca2-over-we (the paper's where not given).
+fn droplet_numbers(a: &ValidateArgs) -> Result<crate::validate::droplet::Numbers> {
+    let d = crate::validate::droplet::Numbers::default();
+    let n = crate::validate::droplet::Numbers {
+        capillary: a.ca.unwrap_or(d.capillary),
+        ca2_over_we: a.ca2_over_we.unwrap_or(d.ca2_over_we),
+    };
+    n.check()?;
+    Ok(n)
+}
+
 /// `validate droplet --refit`: the period fits of recorded histories, both offset models.
 fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     use crate::output::plots;
@@ -638,7 +659,8 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         [s] => bail!("--sigma {s}: the surface-tension coefficient must be positive (N/m)"),
         _ => bail!("--refit takes one --sigma (the histories' run), not {}", a.sigma.len()),
     };
-    let sc = droplet::scene(sigma, a.resolution.unwrap_or(120), 1.0)?.with_overrides(&a.sets)?;
+    let sc =
+        droplet::scene_with(sigma, a.resolution.unwrap_or(120), 1.0, &droplet_numbers(a)?)?.with_overrides(&a.sets)?;
     let (t_lamb, t_visc, _) = droplet::reference_modes(&sc, sigma)?;
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join("droplet-refit"));
     crate::output::prepare_dir(&out)?;
@@ -1338,6 +1360,12 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     }
     if !a.variants.is_empty() && !cavity_ladder {
         bail!("--variant applies to a cavity case with --ladder; for one run give the overrides with --set");
+    }
+    if (a.ca.is_some() || a.ca2_over_we.is_some() || !a.refit.is_empty()) && a.case != "droplet" {
+        bail!(
+            "--ca, --ca2-over-we and --refit apply to the droplet case (`sphgpu validate droplet`), not to `{}`",
+            a.case
+        );
     }
     if a.case == "all" {
         return validate_all(&a);

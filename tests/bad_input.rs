@@ -261,6 +261,18 @@ const CLI_CASES: &[CliCase] = &[
         &["reading the history tests/bad/no_such_history.csv: "],
     ),
     cli(
+        &["validate", "droplet", "--ca", "0", "--resolution", "40", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--ca 0: the capillary number mu_D u0 / sigma must be positive (the paper's is 0.065)"],
+    ),
+    cli(
+        &["validate", "droplet", "--ca2-over-we=-1", "--resolution", "40", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--ca2-over-we -1: Ca^2/We = mu_D^2 / (R sigma rho_D) must be positive (the paper's is 0.055)"],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--ca", "0.05", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["--ca, --ca2-over-we and --refit apply to the droplet case (`sphgpu validate droplet`), not to `cavity-re100`"],
+    ),
+    cli(
         &["validate", "nosuchcase", "--backend", "cpu", "-q", "--out", "{out}"],
         &["unknown validation case `nosuchcase`: choose one of cavity-re100, cavity-re1000, cavity-re10000, cavity3d-re100, cavity3d-re1000, dambreak3d, droplet, taylor-green, poiseuille, hydrostatic, all"],
     ),

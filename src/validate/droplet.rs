@@ -168,13 +168,54 @@ pub fn viscous_mode(r: f64, rho: f64, mu: f64, sigma: f64) -> Option<(f64, f64)>
 /// The droplet scene for surface tension `sigma` (N/m), `resolution` particles across the box,
 /// run for `periods` Lamb periods, with every sigma-dependent value scaled as in the case file.
 pub fn scene(sigma: f64, resolution: u32, periods: f64) -> Result<Scene> {
+    scene_with(sigma, resolution, periods, &Numbers::default())
+}
+
+/// The dimensionless numbers that set the drop's viscosity and initial velocity for a given
+/// sigma: Ca = mu_D u0 / sigma and Ca^2/We = mu_D^2 / (R sigma rho_D) = Oh^2.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Numbers {
+    pub capillary: f64,
+    pub ca2_over_we: f64,
+}
+
+impl Default for Numbers {
+    /// The paper's: Ca = 0.065, Ca^2/We = 0.055 (Oh = 0.235).
+    fn default() -> Numbers {
+        Numbers { capillary: CA, ca2_over_we: CA2_OVER_WE }
+    }
+}
+
+impl Numbers {
+    /// Check both are positive and finite, naming the flag to fix.
+    pub fn check(&self) -> Result<()> {
+        if !(self.capillary > 0.0 && self.capillary.is_finite()) {
+            bail!(
+                "--ca {}: the capillary number mu_D u0 / sigma must be positive (the paper's is 0.065)",
+                self.capillary
+            );
+        }
+        if !(self.ca2_over_we > 0.0 && self.ca2_over_we.is_finite()) {
+            bail!(
+                "--ca2-over-we {}: Ca^2/We = mu_D^2 / (R sigma rho_D) must be positive (the paper's is 0.055)",
+                self.ca2_over_we
+            );
+        }
+        Ok(())
+    }
+}
+
+/// [`scene`] at other dimensionless numbers (the drop's viscosity from Ca^2/We, the gas's a
+/// hundredth of it, u0 from Ca).
+pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Result<Scene> {
+    n.check()?;
     let base = Scene::from_toml(CASE, "cases/droplet.toml")?;
     let l = base.domain.size[0];
     let r = R_OVER_L * l;
     let rho_d = base.phases[1].density;
     let rho_g = base.phases[0].density;
-    let mu_d = (CA2_OVER_WE * r * sigma * rho_d).sqrt();
-    let u0 = CA * sigma / mu_d;
+    let mu_d = (n.ca2_over_we * r * sigma * rho_d).sqrt();
+    let u0 = n.capillary * sigma / mu_d;
     let c = (sigma / (rho_d * r * 0.01)).sqrt();
     let t = lamb_period(r, rho_d, rho_g, sigma);
     let sets = [
@@ -587,6 +628,8 @@ pub fn mixing(s: &Snapshot, sh: &Shape, drop: u32, margin: f64) -> (usize, usize
 #[derive(Clone, Debug, Serialize)]
 pub struct DropletResult {
     pub sigma: f64,
+    /// Ca and Ca^2/We of the run (before any --set override of the viscosities or u0).
+    pub numbers: Numbers,
     pub resolution: u32,
     pub particles: u64,
     pub periods_run: f64,
@@ -650,7 +693,20 @@ pub fn run_with(
     opts: &RunOptions,
     keep_snapshots: bool,
 ) -> Result<DropletResult> {
-    let sc = scene(sigma, resolution, periods)?.with_overrides(sets)?;
+    run_numbers(sigma, resolution, periods, &Numbers::default(), sets, opts, keep_snapshots)
+}
+
+/// [`run_with`] at other dimensionless numbers ([`scene_with`]).
+pub fn run_numbers(
+    sigma: f64,
+    resolution: u32,
+    periods: f64,
+    numbers: &Numbers,
+    sets: &[String],
+    opts: &RunOptions,
+    keep_snapshots: bool,
+) -> Result<DropletResult> {
+    let sc = scene_with(sigma, resolution, periods, numbers)?.with_overrides(sets)?;
     let (t_lamb, t_visc, visc_decay) = reference_modes(&sc, sigma)?;
     let dr = sc.spacing();
     let mut history = Vec::new();
@@ -692,6 +748,7 @@ pub fn run_with(
     let (gas_in, drop_out) = mixing(last, &sh, 1, 1.5 * dr);
     Ok(DropletResult {
         sigma,
+        numbers: *numbers,
         resolution,
         particles: res.summary.particles,
         periods_run: periods,
@@ -869,6 +926,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
     )?;
     output::write_atomic(&dir.join("droplet_sweep.json"), serde_json::to_string_pretty(results)?.as_bytes())?;
     let r0 = results.first().map_or(R_OVER_L, |_| R_OVER_L);
+    let oh2 = results.first().map_or(CA2_OVER_WE, |r| r.numbers.ca2_over_we);
     let lamb: Vec<(f64, f64)> =
         (0..=60).map(|k| 0.2 * 30f64.powf(k as f64 / 60.0)).map(|s| (s, lamb_period(r0, 1.0, 0.001, s))).collect();
     plots::line_chart(
@@ -882,11 +940,11 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
             series: vec![
                 plots::Series { label: "Lamb (1932), mode 2".into(), points: lamb, style: plots::Style::Line },
                 plots::Series {
-                    label: "viscous normal mode (Oh^2 = 0.055)".into(),
+                    label: format!("viscous normal mode (Oh^2 = {oh2})"),
                     points: (0..=60)
                         .map(|k| 0.2 * 30f64.powf(k as f64 / 60.0))
                         .filter_map(|s| {
-                            let mu = (CA2_OVER_WE * r0 * s).sqrt();
+                            let mu = (oh2 * r0 * s).sqrt();
                             viscous_mode(r0, 1.0, mu, s).map(|(t, _)| (s, t))
                         })
                         .collect(),
@@ -1055,6 +1113,24 @@ mod tests {
             let rms = reference(n, "relax", 8);
             assert!((f.rms / rms - 1.0).abs() < 1e-3, "{n} across: rms {} vs scipy {rms}", f.rms);
         }
+    }
+
+    /// The better-conditioned case as numbers (Ca x 3/4, Ca^2/We / 16) is the case the recorded
+    /// runs set by hand (u0 = 1.92022737, mu_D = 0.02538762, mu_G = 0.0002538762 at sigma = 1),
+    /// and both scale with sqrt(sigma) as those runs' sweep scaled them.
+    #[test]
+    fn conditioned_numbers_give_the_hand_set_case() {
+        let n = Numbers { capillary: 0.75 * CA, ca2_over_we: CA2_OVER_WE / 16.0 };
+        for sigma in [1.0, 4.0] {
+            let sc = scene_with(sigma, 40, 1.0, &n).unwrap();
+            let k = f64::sqrt(sigma);
+            // to the eight digits the runs gave them with
+            let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-7;
+            assert!(close(sc.initial_velocity.amplitude, 1.92022737 * k), "u0 {}", sc.initial_velocity.amplitude);
+            assert!(close(sc.phases[1].viscosity, 0.02538762 * k), "mu_D {}", sc.phases[1].viscosity);
+            assert!(close(sc.phases[0].viscosity, 0.0002538762 * k), "mu_G {}", sc.phases[0].viscosity);
+        }
+        assert!(Numbers { capillary: 0.0, ca2_over_we: 0.055 }.check().is_err());
     }
 
     #[test]
