@@ -724,11 +724,12 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         for f in fits {
             let model = if f.offset == droplet::Offset::Constant { "const" } else { "relax" };
             let e = f.rel_error_viscous;
+            let (decay, beta, rms) = f.fit.map_or((f64::NAN, f64::NAN, f64::NAN), |x| (x.decay, x.relax_rate, x.rms));
             println!(
                 "{:<30} {:<9} {:<+10.4} {:<+9.4} {:<+9.4} {:<+9.4} {:<8.4} {:<8.3} {:<8.3} {:.2e}",
-                label, model, e[0], e[1], e[2], e[3], f.window_spread, f.decay_rate, f.relax_rate, f.rms
+                label, model, e[0], e[1], e[2], e[3], f.window_spread, decay, beta, rms
             );
-            let cells: Vec<String> = [e[0], e[1], e[2], e[3], f.window_spread, f.decay_rate, f.relax_rate, f.rms]
+            let cells: Vec<String> = [e[0], e[1], e[2], e[3], f.window_spread, decay, beta, rms]
                 .iter()
                 .map(|x| format!("{x:.6e}"))
                 .collect();

@@ -370,29 +370,7 @@ pub fn fit_damped_with(t: &[f64], d: &[f64], t0: f64, omega0: f64, offset: Offse
                 }
                 for rc in &relax {
                     let col = |k: usize| [osc[k][0], osc[k][1], 1.0, if relaxing { rc[k] } else { 0.0 }];
-                    let mut m = [[0.0f64; 4]; 4];
-                    let mut v = [0.0f64; 4];
-                    for (k, &(_, y)) in pts.iter().enumerate() {
-                        let f = col(k);
-                        for i in 0..n {
-                            v[i] += f[i] * y;
-                            for j in 0..n {
-                                m[i][j] += f[i] * f[j];
-                            }
-                        }
-                    }
-                    out.push(match solve_small(m, v, n) {
-                        Some(x) => pts
-                            .iter()
-                            .enumerate()
-                            .map(|(k, &(_, y))| {
-                                let f = col(k);
-                                let r = y - (0..n).map(|i| x[i] * f[i]).sum::<f64>();
-                                r * r
-                            })
-                            .sum(),
-                        None => f64::INFINITY,
-                    });
+                    out.push(least_squares(&pts, n, col).map_or(f64::INFINITY, |(_, r)| r));
                 }
             }
         }
@@ -499,19 +477,10 @@ pub fn fit_damped_with(t: &[f64], d: &[f64], t0: f64, omega0: f64, offset: Offse
     }
     let beta = if relaxing { omega0 * lb.exp() } else { 0.0 };
     // the amplitudes at the optimum (the scan keeps only residuals)
-    let mut m = [[0.0f64; 4]; 4];
-    let mut v = [0.0f64; 4];
-    for &(t, y) in &pts {
-        let e = (-g * (t - t0)).exp();
-        let f = [e * (w * t).cos(), e * (w * t).sin(), 1.0, (-beta * (t - t0)).exp()];
-        for i in 0..n {
-            v[i] += f[i] * y;
-            for j in 0..n {
-                m[i][j] += f[i] * f[j];
-            }
-        }
-    }
-    let amplitudes = solve_small(m, v, n)?;
+    let (amplitudes, _) = least_squares(&pts, n, |k| {
+        let (t, e) = (pts[k].0, (-g * (pts[k].0 - t0)).exp());
+        [e * (w * t).cos(), e * (w * t).sin(), 1.0, (-beta * (t - t0)).exp()]
+    })?;
     Some(DampedFit {
         period: 2.0 * std::f64::consts::PI / w,
         decay: g,
@@ -575,6 +544,34 @@ fn nelder_mead(f: impl Fn([f64; 3]) -> f64, x0: [f64; 3], step: [f64; 3]) -> ([f
     }
     simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
     simplex[0]
+}
+
+/// Linear least squares of the samples `pts` (t, y) on the first `n` of the columns `col(k)` at
+/// sample k, by the normal equations: (coefficients, sum of squared residuals), None when
+/// singular.
+fn least_squares(pts: &[(f64, f64)], n: usize, col: impl Fn(usize) -> [f64; 4]) -> Option<([f64; 4], f64)> {
+    let mut m = [[0.0f64; 4]; 4];
+    let mut v = [0.0f64; 4];
+    for (k, &(_, y)) in pts.iter().enumerate() {
+        let f = col(k);
+        for i in 0..n {
+            v[i] += f[i] * y;
+            for j in 0..n {
+                m[i][j] += f[i] * f[j];
+            }
+        }
+    }
+    let x = solve_small(m, v, n)?;
+    let r = pts
+        .iter()
+        .enumerate()
+        .map(|(k, &(_, y))| {
+            let f = col(k);
+            let r = y - (0..n).map(|i| x[i] * f[i]).sum::<f64>();
+            r * r
+        })
+        .sum();
+    Some((x, r))
 }
 
 /// Solve the leading `n` x `n` block (n <= 4) of a symmetric system by Gaussian elimination
@@ -727,21 +724,11 @@ pub fn run_numbers(
     })?;
     let t: Vec<f64> = history.iter().map(|h| h.t).collect();
     let dd: Vec<f64> = history.iter().map(|h| h.deformation).collect();
-    let w0 = 2.0 * std::f64::consts::PI / t_lamb;
-    let Some(fit) = fit_damped_with(&t, &dd, FIT_START * t_lamb, w0, Offset::Constant) else {
+    let [constant, relaxing] = refit(&t, &dd, t_lamb, t_visc);
+    let Some(fit) = constant.fit else {
         bail!("droplet sigma = {sigma}: no damped oscillation fits the deformation over {periods} periods");
     };
-    // the period's range over the fit starts (s), for either offset model
-    let spread_of = |first: f64, offset: Offset| {
-        let mut p = vec![first];
-        p.extend(
-            FIT_STARTS_SPREAD.iter().filter_map(|f| fit_damped_with(&t, &dd, f * t_lamb, w0, offset)).map(|f| f.period),
-        );
-        p.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)) - p.iter().fold(f64::INFINITY, |a, &b| a.min(b))
-    };
-    let spread = spread_of(fit.period, Offset::Constant);
-    let relaxed = fit_damped_with(&t, &dd, FIT_START * t_lamb, w0, Offset::Relaxing);
-    let spread_relaxing = relaxed.map_or(f64::NAN, |f| spread_of(f.period, Offset::Relaxing));
+    let relaxed = relaxing.fit;
     let (period, decay) = (fit.period, fit.decay);
     let last = &res.last;
     let sh = shape(last, 1);
@@ -757,11 +744,11 @@ pub fn run_numbers(
         rel_error: (period - t_lamb) / t_lamb,
         period_viscous: t_visc,
         rel_error_viscous: (period - t_visc) / t_visc,
-        window_spread: spread / t_visc,
+        window_spread: constant.window_spread,
         fit_rms: fit.rms,
         period_relaxing: relaxed.map_or(f64::NAN, |f| f.period),
-        rel_error_viscous_relaxing: relaxed.map_or(f64::NAN, |f| (f.period - t_visc) / t_visc),
-        window_spread_relaxing: spread_relaxing / t_visc,
+        rel_error_viscous_relaxing: relaxing.rel_error_viscous[0],
+        window_spread_relaxing: relaxing.window_spread,
         relax_rate: relaxed.map_or(f64::NAN, |f| f.relax_rate),
         fit_rms_relaxing: relaxed.map_or(f64::NAN, |f| f.rms),
         decay_rate: decay,
@@ -778,7 +765,7 @@ pub fn run_numbers(
 }
 
 /// Fit starts of [`refit`] (in Lamb periods): the validation's, its spread's and one more.
-pub const REFIT_STARTS: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
+pub const REFIT_STARTS: [f64; 4] = [FIT_START, FIT_STARTS_SPREAD[0], FIT_STARTS_SPREAD[1], 1.0];
 
 /// One offset model's refit of a recorded history ([`refit`]).
 #[derive(Clone, Debug, PartialEq)]
@@ -786,13 +773,10 @@ pub struct Refit {
     pub offset: Offset,
     /// (T_fit - T_visc) / T_visc from each of [`REFIT_STARTS`] (NaN where no oscillation fits).
     pub rel_error_viscous: [f64; 4],
-    /// Range of the first three over T_visc, as the validation's `window_spread`.
+    /// Range of the periods fitted from the first three starts (those that fit) over T_visc:
+    /// the validation's `window_spread`; NaN when the first does not fit.
     pub window_spread: f64,
-    /// Decay rate, relaxation rate (1/s) and RMS residual of the fit from 0.25 T_Lamb.
-    pub decay_rate: f64,
-    pub relax_rate: f64,
-    pub rms: f64,
-    /// The fit from 0.25 T_Lamb itself (None where no oscillation fits).
+    /// The fit from the first start, 0.25 T_Lamb (None where no oscillation fits).
     pub fit: Option<DampedFit>,
 }
 
@@ -838,22 +822,14 @@ pub fn refit(t: &[f64], d: &[f64], t_lamb: f64, t_visc: f64) -> [Refit; 2] {
     [Offset::Constant, Offset::Relaxing].map(|offset| {
         let fits = REFIT_STARTS.map(|s| fit_damped_with(t, d, s * t_lamb, w0, offset));
         let err = fits.map(|f| f.map_or(f64::NAN, |f| (f.period - t_visc) / t_visc));
-        let first3 = &err[..3];
-        let spread = if first3.iter().all(|e| e.is_finite()) {
-            first3.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
-                - first3.iter().fold(f64::INFINITY, |a, &b| a.min(b))
+        let fitted: Vec<f64> = err[..3].iter().copied().filter(|e| e.is_finite()).collect();
+        let spread = if fits[0].is_some() {
+            fitted.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+                - fitted.iter().fold(f64::INFINITY, |a, &b| a.min(b))
         } else {
             f64::NAN
         };
-        Refit {
-            offset,
-            rel_error_viscous: err,
-            window_spread: spread,
-            decay_rate: fits[0].map_or(f64::NAN, |f| f.decay),
-            relax_rate: fits[0].map_or(f64::NAN, |f| f.relax_rate),
-            rms: fits[0].map_or(f64::NAN, |f| f.rms),
-            fit: fits[0],
-        }
+        Refit { offset, rel_error_viscous: err, window_spread: spread, fit: fits[0] }
     })
 }
 
@@ -1086,14 +1062,7 @@ mod tests {
             ("80", include_str!("../../docs/results/droplet-conditioning-interface-history-80-cpu.csv")),
             ("100", include_str!("../../docs/results/droplet-conditioning-interface-history-100-cpu.csv")),
         ] {
-            let (t, d): (Vec<f64>, Vec<f64>) = text
-                .lines()
-                .skip(1)
-                .map(|l| {
-                    let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-                    (c[0], c[2])
-                })
-                .unzip();
+            let (t, d, _) = read_history(text).unwrap();
             let w0 = 2.0 * std::f64::consts::PI / t_lamb;
             for (k, start) in [(2, 0.25), (3, 0.5), (4, 0.75)] {
                 for (model, offset) in [("relax", Offset::Relaxing), ("const", Offset::Constant)] {
