@@ -578,13 +578,26 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
         verbose: false,
         ..Default::default()
     };
+    // Ctrl-C stops the run within CHECK_STEPS steps; the history so far stays (below)
+    on_interrupt_checkpoint();
     let mut results = Vec::new();
     println!(
         "sigma    N      T_sph (s)  T_visc (s)  error    spread   relaxing: error  spread   T_Lamb (s)  vs Lamb  decay/visc  \
          gas in  drop out  wall s"
     );
     for (k, &sg) in sigmas.iter().enumerate() {
-        let r = droplet::run_numbers(sg, res, periods, &numbers, &a.sets, &opts, k == sigmas.len() / 2)?;
+        // the history so far stays in the output folder if the run stops or fails
+        let partial = out.join(format!("droplet_history_sigma{sg}.csv"));
+        let r = droplet::run_numbers(sg, res, periods, &numbers, &a.sets, &opts, k == sigmas.len() / 2, Some(&partial))
+            .inspect_err(|_| {
+                if partial.exists() {
+                    eprintln!(
+                        "sphgpu: the deformation history up to here is in {}: `sphgpu validate droplet --refit {}` with this run's --sigma, --ca, --ca2-over-we and --set options fits it",
+                        partial.display(),
+                        partial.display()
+                    );
+                }
+            })?;
         println!(
             "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<8.4} {:<+16.4} {:<8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
             sg,

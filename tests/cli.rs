@@ -130,6 +130,34 @@ fn run_writes_all_outputs() {
     }
 }
 
+/// Without a terminal (stderr is a pipe here) a run prints plain progress lines: with
+/// SPHGPU_PROGRESS_SECONDS = 0 one at every output time, the last at 100%.
+#[test]
+fn a_run_without_a_terminal_prints_progress_lines() {
+    let o = Command::new(env!("CARGO_BIN_EXE_sphgpu"))
+        .args([
+            "run",
+            "--backend",
+            "cpu",
+            "--t-end",
+            "0.02",
+            "--set",
+            "particles.resolution=16",
+            "--set",
+            "output.interval=0.005",
+        ])
+        .env("SPHGPU_PROGRESS_SECONDS", "0")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("sphgpu binary runs");
+    assert_ok(&o, "sphgpu run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("sphgpu: t = ")).collect();
+    assert_eq!(lines.len(), 4, "one progress line per output (0.005 s to 0.02 s): {err}");
+    assert!(lines[0].contains("t = 0.005000 of 0.020000 s (25.0%)"), "{}", lines[0]);
+    assert!(lines[3].contains("(100.0%)") && lines[3].contains("eta 0:00:00"), "{}", lines[3]);
+}
+
 #[test]
 fn dt_and_t_end_shortcuts_take_effect() {
     let tmp = TempDir::new("dt");
@@ -352,4 +380,58 @@ fn droplet_refit_of_a_recorded_history() {
     }
     let png = tmp.path().join("droplet_refit_droplet-conditioning-interface-history-100-cpu.png");
     assert!(std::fs::metadata(&png).map(|m| m.len() > 10_000).unwrap_or(false), "no chart {}", png.display());
+}
+
+/// A droplet validation stopped by Ctrl-C (SIGINT) keeps the deformation history it had measured,
+/// in the format `--refit` reads, says where it is and exits with 130.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_droplet_validation_keeps_its_history() {
+    let tmp = TempDir::new("droplet-int");
+    let hist = tmp.path().join("droplet_history_sigma1.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sphgpu"))
+        .args([
+            "validate",
+            "droplet",
+            "--backend",
+            "cpu",
+            "-q",
+            "--resolution",
+            "16",
+            "--periods",
+            "2.5",
+            "--sigma",
+            "1",
+        ])
+        .arg("--out")
+        .arg(tmp.path())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("sphgpu binary runs");
+    let rows = |p: &Path| std::fs::read_to_string(p).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0);
+    let t0 = std::time::Instant::now();
+    while rows(&hist) < 10 {
+        assert!(child.try_wait().unwrap().is_none(), "the validation ended before 10 samples");
+        assert!(t0.elapsed().as_secs() < 300, "no 10 history samples in 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill runs");
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "exit code; stderr: {err}");
+    assert!(err.contains("the deformation history up to here is in") && err.contains("--refit"), "{err}");
+    assert!(err.contains("interrupted at t = "), "{err}");
+    let text = read(&hist);
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,t_over_T_lamb,deformation"));
+    let data: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert!(data.len() >= 10, "{} rows", data.len());
+    assert!(data.windows(2).all(|w| w[1][0] > w[0][0]), "times rise");
+    // t / T_Lamb: one T_Lamb for every row, samples 0.02 T_Lamb apart
+    let t_lamb = data[1][0] / data[1][1];
+    assert!(data[1..].iter().all(|r| (r[0] / r[1] - t_lamb).abs() < 1e-6 * t_lamb), "T_Lamb column");
+    assert!((data[1][1] - 0.02).abs() < 1e-6, "first sample at {} T_Lamb", data[1][1]);
 }

@@ -41,6 +41,65 @@ pub struct RunOptions {
     pub continue_with: Option<String>,
 }
 
+/// Progress lines for a run whose stderr is not a terminal: one at the first output time that
+/// comes at least `every` seconds of wall time after the last line (the first after `every` s).
+/// `SPHGPU_PROGRESS_SECONDS` sets `every` (default 60; 0 = a line at every output time).
+#[derive(Clone, Debug)]
+pub struct ProgressLog {
+    pub every: f64,
+    last: f64,
+}
+
+impl ProgressLog {
+    pub fn new(every: f64) -> Self {
+        Self { every, last: 0.0 }
+    }
+
+    /// `SPHGPU_PROGRESS_SECONDS`, or 60 s when unset or not a number >= 0.
+    pub fn from_env() -> Self {
+        let every = std::env::var("SPHGPU_PROGRESS_SECONDS")
+            .ok()
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .unwrap_or(60.0);
+        Self::new(every)
+    }
+
+    /// The line for an output at simulated time `t` of a run from `t0` to `t_end` (s), at
+    /// step `step`, `wall` s after the loop started, having taken `steps` steps since; None
+    /// when it is not yet time for one.
+    pub fn line(&mut self, t0: f64, t: f64, t_end: f64, step: u64, wall: f64, steps: u64) -> Option<String> {
+        if wall - self.last < self.every {
+            return None;
+        }
+        self.last = wall;
+        let done = ((t - t0) / (t_end - t0).max(1e-300)).clamp(0.0, 1.0);
+        let eta = if done > 0.0 { wall * (1.0 - done) / done } else { f64::NAN };
+        Some(format!(
+            "sphgpu: t = {t:.6} of {t_end:.6} s ({:.1}%), step {step}, {:.0} steps/s, elapsed {}, eta {}",
+            100.0 * (t / t_end.max(1e-300)).clamp(0.0, 1.0),
+            steps as f64 / wall.max(1e-9),
+            clock(wall),
+            clock(eta)
+        ))
+    }
+
+    fn tick(&mut self, t0: f64, t: f64, t_end: f64, step: u64, wall: f64, steps: u64) {
+        if let Some(l) = self.line(t0, t, t_end, step, wall, steps) {
+            eprintln!("{l}");
+        }
+    }
+}
+
+/// Seconds as h:mm:ss ("?" when not finite).
+fn clock(s: f64) -> String {
+    if !s.is_finite() || s < 0.0 {
+        return "?".into();
+    }
+    let s = s.round() as u64;
+    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+}
+
 /// Set by the Ctrl-C handler (`cli`); the run loop checks it every [`CHECK_STEPS`] steps.
 pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
@@ -174,6 +233,8 @@ pub fn run_observed(
     } else {
         None
     };
+    // without a terminal (a batch job, nohup, a pipe) a plain progress line now and then instead
+    let mut log = (!opts.quiet && !show).then(ProgressLog::from_env);
     if !opts.quiet {
         eprintln!(
             "sphgpu: {} ({}D, {} particles, h = {:.5} m) on {} [{}]",
@@ -327,7 +388,7 @@ pub fn run_observed(
                     p.display(),
                     continue_cmd(p.parent().unwrap_or(std::path::Path::new(".")))
                 ),
-                None => format!("interrupted at t = {at:.6} s (no output folder, so no checkpoint)"),
+                None => format!("interrupted at t = {at:.6} s (no run folder, so no checkpoint to resume from)"),
             };
             if let Some(dir) = &opts.out_dir {
                 output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
@@ -349,6 +410,9 @@ pub fn run_observed(
         }
         if (k - k0) % ck_every == 0 || (k == n_out && ck_every != usize::MAX) {
             save_checkpoint(&mut be, k, &frames)?;
+        }
+        if let Some(l) = &mut log {
+            l.tick(history[0].t, d.t, t_end, d.step, wall0.elapsed().as_secs_f64(), be.steps() - steps0);
         }
         if let Some(b) = &bar {
             let sps = d.step as f64 / wall0.elapsed().as_secs_f64().max(1e-9);
@@ -422,6 +486,23 @@ mod tests {
 
     fn history(samples: &[(f64, f64)]) -> Vec<Diagnostics> {
         samples.iter().map(|&(t, e)| Diagnostics { t, kinetic_energy: e, ..Default::default() }).collect()
+    }
+
+    #[test]
+    fn progress_lines_come_once_per_interval_with_the_remaining_time() {
+        let mut l = ProgressLog::new(60.0);
+        assert_eq!(l.line(0.0, 0.1, 1.0, 100, 30.0, 100), None);
+        // 25% done in 90 s: 270 s to go
+        let s = l.line(0.0, 0.25, 1.0, 250, 90.0, 250).unwrap();
+        assert!(s.contains("t = 0.250000 of 1.000000 s (25.0%)"), "{s}");
+        assert!(s.contains("step 250, 3 steps/s, elapsed 0:01:30, eta 0:04:30"), "{s}");
+        assert_eq!(l.line(0.0, 0.3, 1.0, 300, 149.0, 300), None);
+        assert!(l.line(0.0, 0.4, 1.0, 400, 150.0, 400).is_some());
+        // a resumed run: the rate counts from the resume (t0), the share from t = 0
+        let s = ProgressLog::new(0.0).line(0.5, 0.75, 1.0, 900, 10.0, 100).unwrap();
+        assert!(s.contains("(75.0%)") && s.contains("elapsed 0:00:10, eta 0:00:10"), "{s}");
+        assert_eq!(clock(f64::NAN), "?");
+        assert_eq!(clock(3725.4), "1:02:05");
     }
 
     fn cavity() -> Scene {

@@ -690,10 +690,14 @@ pub fn run_with(
     opts: &RunOptions,
     keep_snapshots: bool,
 ) -> Result<DropletResult> {
-    run_numbers(sigma, resolution, periods, &Numbers::default(), sets, opts, keep_snapshots)
+    run_numbers(sigma, resolution, periods, &Numbers::default(), sets, opts, keep_snapshots, None)
 }
 
-/// [`run_with`] at other dimensionless numbers ([`scene_with`]).
+/// [`run_with`] at other dimensionless numbers ([`scene_with`]). With `history_file`, the
+/// deformation history so far is rewritten there (the format of [`write_outputs`]'
+/// droplet_history_sigma*.csv, which [`read_history`] and `--refit` read) at every output
+/// time, so a run that is stopped or fails leaves what it had measured.
+#[allow(clippy::too_many_arguments)]
 pub fn run_numbers(
     sigma: f64,
     resolution: u32,
@@ -702,6 +706,7 @@ pub fn run_numbers(
     sets: &[String],
     opts: &RunOptions,
     keep_snapshots: bool,
+    history_file: Option<&Path>,
 ) -> Result<DropletResult> {
     let sc = scene_with(sigma, resolution, periods, numbers)?.with_overrides(sets)?;
     let (t_lamb, t_visc, visc_decay) = reference_modes(&sc, sigma)?;
@@ -716,6 +721,9 @@ pub fn run_numbers(
             drop_start = s.phase.iter().filter(|&&p| p == 1).count();
         }
         history.push(shape(&s, 1));
+        if let Some(f) = history_file {
+            output::write_atomic(f, history_csv(&history, t_lamb).as_bytes())?;
+        }
         if keep_snapshots && next_snap <= 4 && d.t >= next_snap as f64 * 0.25 * t_lamb - 1e-9 {
             snaps.push(s);
             next_snap += 1;
@@ -843,6 +851,12 @@ pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
     Ok((t_lamb, t_visc, decay))
 }
 
+/// A deformation history as droplet_history_sigma*.csv holds it: t, t/T_Lamb, deformation.
+fn history_csv(history: &[Shape], t_lamb: f64) -> String {
+    let rows: Vec<Vec<f64>> = history.iter().map(|h| vec![h.t, h.t / t_lamb, h.deformation]).collect();
+    csv::table(&["t", "t_over_T_lamb", "deformation"], &rows)
+}
+
 /// Write the sweep table, the period-vs-sigma chart, deformation histories and the snapshots.
 pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
     output::prepare_dir(dir)?;
@@ -954,10 +968,9 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
         },
     )?;
     for r in results {
-        let rows: Vec<Vec<f64>> = r.history.iter().map(|h| vec![h.t, h.t / r.period_lamb, h.deformation]).collect();
         output::write_atomic(
             &dir.join(format!("droplet_history_sigma{}.csv", r.sigma)),
-            csv::table(&["t", "t_over_T_lamb", "deformation"], &rows).as_bytes(),
+            history_csv(&r.history, r.period_lamb).as_bytes(),
         )?;
     }
     if let Some(r) = results.iter().find(|r| !r.snapshots.is_empty()) {
