@@ -122,6 +122,12 @@ fn run_writes_all_outputs() {
     assert_eq!(s["scene"], "cavity_re100");
     assert_eq!(s["backend"]["kind"], "cpu");
     assert!((s["t_end"].as_f64().unwrap() - 0.02).abs() < 1e-9, "{s}");
+    // the wall-time split: stepping, checks, outputs; each non-negative, summing to the wall time
+    let w = &s["wall_split"];
+    let parts: Vec<f64> = ["advance_s", "checks_s", "outputs_s"].iter().map(|k| w[k].as_f64().unwrap()).collect();
+    assert!(parts.iter().all(|&x| x >= 0.0) && parts[0] > 0.0, "{w}");
+    let wall = s["wall_seconds"].as_f64().unwrap();
+    assert!((parts.iter().sum::<f64>() - wall).abs() < 1e-9 * wall.max(1.0), "{w} vs {wall}");
 
     // no temporary files left behind by the atomic writes
     for e in std::fs::read_dir(&out).unwrap() {

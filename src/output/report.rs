@@ -20,4 +20,19 @@ pub struct RunSummary {
     pub stop_reason: String,
     pub final_diagnostics: Diagnostics,
     pub counters: Counters,
+    /// Where the run loop's wall time went (s): stepping, the watchdog's checks every
+    /// CHECK_STEPS steps, and the work at output times (the caller's observer, frames,
+    /// diagnostics.csv, the kept restart state, checkpoints). They sum to `wall_seconds`.
+    pub wall_split: WallSplit,
+}
+
+/// [`RunSummary::wall_split`].
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct WallSplit {
+    /// In `Backend::advance`: the steps (on the GPU: launches and the syncs they wait on).
+    pub advance_s: f64,
+    /// Diagnostics reductions and the watchdog's tests between output times.
+    pub checks_s: f64,
+    /// Everything at output times.
+    pub outputs_s: f64,
 }

@@ -317,6 +317,7 @@ pub fn run_observed(
     let wall_base = history.last().map_or(0.0, |d| d.wall_s);
     let wall_now = || wall_base + wall0.elapsed().as_secs_f64();
     let steps0 = be.steps();
+    let mut split = output::report::WallSplit::default();
     let mut steady = false;
     let mut stop_reason = "t_end reached".to_string();
     for k in k0 + 1..=n_out {
@@ -324,10 +325,13 @@ pub fn run_observed(
         // advance in chunks so Ctrl-C and failures are noticed within CHECK_STEPS steps
         let mut last_check = *history.last().unwrap();
         loop {
+            let a0 = Instant::now();
             let taken = be.advance(t_target, CHECK_STEPS)?;
+            split.advance_s += a0.elapsed().as_secs_f64();
             if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
                 break;
             }
+            let c0 = Instant::now();
             let d = be.diagnostics()?;
             if let Some((mode, what)) = watchdog::check(&d, &last_check, speed_scale, &nb_limits, free_surface) {
                 let snap = be.snapshot()?;
@@ -371,6 +375,7 @@ pub fn run_observed(
                 .into());
             }
             last_check = d;
+            split.checks_s += c0.elapsed().as_secs_f64();
             if taken < CHECK_STEPS {
                 break;
             }
@@ -429,6 +434,7 @@ pub fn run_observed(
         b.finish_and_clear();
     }
     let wall = wall0.elapsed().as_secs_f64();
+    split.outputs_s = (wall - split.advance_s - split.checks_s).max(0.0);
     let last_d = *history.last().unwrap();
     let counters = be.counters();
     let steps = be.steps() - steps0;
@@ -448,6 +454,7 @@ pub fn run_observed(
         stop_reason,
         final_diagnostics: last_d,
         counters,
+        wall_split: split,
     };
     if let Some(dir) = &opts.out_dir {
         output::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
@@ -463,6 +470,10 @@ pub fn run_observed(
     }
     if opts.verbose {
         print_counters(&counters);
+        eprintln!(
+            "sphgpu: wall time {:.3} s: stepping {:.3} s, checks every {CHECK_STEPS} steps {:.3} s, output times {:.3} s",
+            wall, split.advance_s, split.checks_s, split.outputs_s
+        );
     }
     let last = be.snapshot()?;
     Ok(RunResult { history, last, summary })
