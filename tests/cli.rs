@@ -26,12 +26,15 @@ impl Drop for TempDir {
     }
 }
 
+/// The sphgpu binary with `args`, run from the repository root.
+fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sphgpu"));
+    c.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
 fn sphgpu(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sphgpu"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("sphgpu binary runs")
+    command(args).output().expect("sphgpu binary runs")
 }
 
 fn assert_ok(o: &Output, what: &str) {
@@ -140,22 +143,20 @@ fn run_writes_all_outputs() {
 /// SPHGPU_PROGRESS_SECONDS = 0 one at every output time, the last at 100%.
 #[test]
 fn a_run_without_a_terminal_prints_progress_lines() {
-    let o = Command::new(env!("CARGO_BIN_EXE_sphgpu"))
-        .args([
-            "run",
-            "--backend",
-            "cpu",
-            "--t-end",
-            "0.02",
-            "--set",
-            "particles.resolution=16",
-            "--set",
-            "output.interval=0.005",
-        ])
-        .env("SPHGPU_PROGRESS_SECONDS", "0")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("sphgpu binary runs");
+    let o = command(&[
+        "run",
+        "--backend",
+        "cpu",
+        "--t-end",
+        "0.02",
+        "--set",
+        "particles.resolution=16",
+        "--set",
+        "output.interval=0.005",
+    ])
+    .env("SPHGPU_PROGRESS_SECONDS", "0")
+    .output()
+    .expect("sphgpu binary runs");
     assert_ok(&o, "sphgpu run");
     let err = String::from_utf8_lossy(&o.stderr);
     let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("sphgpu: t = ")).collect();
@@ -395,27 +396,25 @@ fn droplet_refit_of_a_recorded_history() {
 fn an_interrupted_droplet_validation_keeps_its_history() {
     let tmp = TempDir::new("droplet-int");
     let hist = tmp.path().join("droplet_history_sigma1.csv");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sphgpu"))
-        .args([
-            "validate",
-            "droplet",
-            "--backend",
-            "cpu",
-            "-q",
-            "--resolution",
-            "16",
-            "--periods",
-            "2.5",
-            "--sigma",
-            "1",
-        ])
-        .arg("--out")
-        .arg(tmp.path())
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("sphgpu binary runs");
+    let mut child = command(&[
+        "validate",
+        "droplet",
+        "--backend",
+        "cpu",
+        "-q",
+        "--resolution",
+        "16",
+        "--periods",
+        "2.5",
+        "--sigma",
+        "1",
+    ])
+    .arg("--out")
+    .arg(tmp.path())
+    .stdout(std::process::Stdio::piped())
+    .stderr(std::process::Stdio::piped())
+    .spawn()
+    .expect("sphgpu binary runs");
     let rows = |p: &Path| std::fs::read_to_string(p).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0);
     let t0 = std::time::Instant::now();
     while rows(&hist) < 10 {

@@ -317,6 +317,8 @@ pub fn run_observed(
     let wall_base = history.last().map_or(0.0, |d| d.wall_s);
     let wall_now = || wall_base + wall0.elapsed().as_secs_f64();
     let steps0 = be.steps();
+    // where this loop starts (a resumed run's checkpoint time), for the progress line's eta
+    let t_start = history.last().unwrap().t;
     let mut split = output::report::WallSplit::default();
     let mut steady = false;
     let mut stop_reason = "t_end reached".to_string();
@@ -417,7 +419,7 @@ pub fn run_observed(
             save_checkpoint(&mut be, k, &frames)?;
         }
         if let Some(l) = &mut log {
-            l.tick(history[0].t, d.t, t_end, d.step, wall0.elapsed().as_secs_f64(), be.steps() - steps0);
+            l.tick(t_start, d.t, t_end, d.step, wall0.elapsed().as_secs_f64(), be.steps() - steps0);
         }
         if let Some(b) = &bar {
             let sps = d.step as f64 / wall0.elapsed().as_secs_f64().max(1e-9);

@@ -678,25 +678,14 @@ pub fn run(
     opts: &RunOptions,
     keep_snapshots: bool,
 ) -> Result<DropletResult> {
-    run_with(sigma, resolution, periods, &[], opts, keep_snapshots)
+    run_numbers(sigma, resolution, periods, &Numbers::default(), &[], opts, keep_snapshots, None)
 }
 
-/// [`run`] with extra `key=value` scene overrides applied after the sweep's own.
-pub fn run_with(
-    sigma: f64,
-    resolution: u32,
-    periods: f64,
-    sets: &[String],
-    opts: &RunOptions,
-    keep_snapshots: bool,
-) -> Result<DropletResult> {
-    run_numbers(sigma, resolution, periods, &Numbers::default(), sets, opts, keep_snapshots, None)
-}
-
-/// [`run_with`] at other dimensionless numbers ([`scene_with`]). With `history_file`, the
-/// deformation history so far is rewritten there (the format of [`write_outputs`]'
-/// droplet_history_sigma*.csv, which [`read_history`] and `--refit` read) at every output
-/// time, so a run that is stopped or fails leaves what it had measured.
+/// [`run`] at other dimensionless numbers ([`scene_with`]), with extra `key=value` scene
+/// overrides applied after the sweep's own. With `history_file`, the deformation history so
+/// far is rewritten there (the format of [`write_outputs`]' droplet_history_sigma*.csv, which
+/// [`read_history`] and `--refit` read) at every output time, so a run that is stopped or
+/// fails leaves what it had measured.
 #[allow(clippy::too_many_arguments)]
 pub fn run_numbers(
     sigma: f64,
