@@ -28,8 +28,8 @@ pub enum Command {
     /// Time steps of the cavity (2D, or the 3D cube with --dim 3) over particle counts and CUDA block
     /// sizes (the paper's performance figures); writes bench.csv, bench.json and PNG charts.
     Bench(BenchArgs),
-    /// Rewrite the generated tables of README.md and docs/*.md from the result files they name
-    /// (docs/results/); --check only reports the stale ones (exit 1).
+    /// Rewrite the generated tables (and redraw the generated charts) of README.md and docs/*.md
+    /// from the result files they name (docs/results/); --check only reports the stale ones (exit 1).
     Docs(DocsArgs),
     // ---- MPI (issue #7; src/mpi/): `mpirun -n N sphgpu mpi-run SCENE`, only with --features mpi ----
     /// Run a scene decomposed into slabs over MPI ranks: `mpirun -n N sphgpu mpi-run [SCENE]` (see docs/mpi.md).
@@ -259,9 +259,12 @@ fn docs_cmd(a: DocsArgs) -> Result<()> {
     let changed = crate::docs::regenerate(std::path::Path::new("."), &files, a.check)?;
     let names: Vec<String> = changed.iter().map(|p| p.display().to_string()).collect();
     match (a.check, changed.is_empty()) {
-        (_, true) => println!("{} file(s): every generated table matches its result files", files.len()),
+        (true, true) => {
+            println!("{} file(s): every generated table matches its result files, every chart is drawn", files.len())
+        }
+        (false, true) => println!("{} file(s): the generated tables were current; the charts are redrawn", files.len()),
         (true, false) => bail!("stale generated tables in {}: run `sphgpu docs`", names.join(", ")),
-        (false, false) => println!("rewrote the generated tables of {}", names.join(", ")),
+        (false, false) => println!("rewrote the generated tables of {} and redrew the charts", names.join(", ")),
     }
     Ok(())
 }

@@ -14,11 +14,27 @@
 //! file's name without extension. FORMAT: `4` (fixed, 4 decimals), `e2` (scientific), `%1`
 //! (percent of a fraction, 1 decimal, signed), `i` (integer with thousands separators), `pf`
 //! (a boolean as pass / FAIL); none: the value as written.
+//!
+//! Charts the same way, from the same kind of files:
+//!
+//! ```text
+//! <!-- generated: chart FILE [FILE ...] | X_KEY, Y_KEY[=Label], ... | png=PATH; OPTION; ... -->
+//! ![title](PATH)
+//! <!-- end generated -->
+//! ```
+//!
+//! one line with points per Y_KEY (and per value of `group=KEY`, `$file` for one per file), points
+//! sorted by x, rows whose x or y is not a finite number left out (a ladder rung that stopped).
+//! Options, `;`-separated: `png=PATH` (required; relative to the Markdown file), `title=TEXT`,
+//! `x_label=TEXT`, `y_label=TEXT`, `group=KEY`, `where=KEY=VALUE`, `log` (both axes), `log_x`,
+//! `log_y`. `sphgpu docs` redraws the PNG; `--check` rebuilds the chart's data (so a chart whose
+//! file lost a column fails) and fails when the PNG is missing, but does not compare pixels.
 
 use anyhow::{anyhow, bail, Context, Result};
 use std::path::{Path, PathBuf};
 
 const OPEN: &str = "<!-- generated: table ";
+const OPEN_CHART: &str = "<!-- generated: chart ";
 const CLOSE: &str = "<!-- end generated -->";
 
 /// The Markdown files `sphgpu docs` keeps current, relative to the repository root.
@@ -186,59 +202,237 @@ fn render_table(spec: &Spec, base: &Path) -> Result<String> {
     let mut out = String::new();
     out.push_str(&format!("| {} |\n", spec.columns.iter().map(|c| c.header.as_str()).collect::<Vec<_>>().join(" | ")));
     out.push_str(&format!("|{}\n", "---|".repeat(spec.columns.len())));
-    for f in &spec.files {
+    for (path, stem, row) in spec_rows(&spec.files, base)? {
+        if let Some((k, want)) = &spec.filter {
+            let got = lookup(&row, k).map(|v| format_value(&v, "")).transpose()?.unwrap_or_default();
+            if &got != want {
+                continue;
+            }
+        }
+        let mut cells = Vec::new();
+        for c in &spec.columns {
+            let cell = if c.key == "$file" {
+                stem.clone()
+            } else {
+                let v = lookup(&row, &c.key).ok_or_else(|| anyhow!("{}: no `{}` in a row", path.display(), c.key))?;
+                format_value(&v, &c.format).with_context(|| format!("{}: column `{}`", path.display(), c.key))?
+            };
+            cells.push(cell);
+        }
+        out.push_str(&format!("| {} |\n", cells.join(" | ")));
+    }
+    Ok(out)
+}
+
+/// A parsed chart header.
+#[derive(Debug, Clone, PartialEq)]
+struct ChartSpec {
+    files: Vec<String>,
+    x: String,
+    /// (key, legend label)
+    ys: Vec<(String, String)>,
+    png: String,
+    title: String,
+    x_label: String,
+    y_label: String,
+    group: Option<String>,
+    filter: Option<(String, String)>,
+    log_x: bool,
+    log_y: bool,
+}
+
+fn parse_chart_spec(s: &str) -> Result<ChartSpec> {
+    let mut parts = s.splitn(3, '|').map(str::trim);
+    let files: Vec<String> = parts.next().unwrap_or("").split_whitespace().map(String::from).collect();
+    if files.is_empty() {
+        bail!("no result file named");
+    }
+    let keys: Vec<&str> = parts
+        .next()
+        .ok_or_else(|| anyhow!("no `X_KEY, Y_KEY, ...` after `|`"))?
+        .split(',')
+        .map(str::trim)
+        .filter(|k| !k.is_empty())
+        .collect();
+    if keys.len() < 2 {
+        bail!("a chart needs an x key and at least one y key (`X_KEY, Y_KEY, ...`)");
+    }
+    let ys = keys[1..]
+        .iter()
+        .map(|k| match k.split_once('=') {
+            Some((a, b)) => (a.trim().to_string(), b.trim().to_string()),
+            None => (k.to_string(), k.to_string()),
+        })
+        .collect();
+    let mut c = ChartSpec {
+        files,
+        x: keys[0].to_string(),
+        ys,
+        png: String::new(),
+        title: String::new(),
+        x_label: keys[0].to_string(),
+        y_label: String::new(),
+        group: None,
+        filter: None,
+        log_x: false,
+        log_y: false,
+    };
+    for o in parts.next().unwrap_or("").split(';').map(str::trim).filter(|o| !o.is_empty()) {
+        let (k, v) = o.split_once('=').map_or((o, ""), |(k, v)| (k.trim(), v.trim()));
+        match k {
+            "png" => c.png = v.to_string(),
+            "title" => c.title = v.to_string(),
+            "x_label" => c.x_label = v.to_string(),
+            "y_label" => c.y_label = v.to_string(),
+            "group" => c.group = Some(v.to_string()),
+            "where" => {
+                let (a, b) = v.split_once('=').ok_or_else(|| anyhow!("expected `where=KEY=VALUE`, got `{o}`"))?;
+                c.filter = Some((a.trim().to_string(), b.trim().to_string()));
+            }
+            "log" => (c.log_x, c.log_y) = (true, true),
+            "log_x" => c.log_x = true,
+            "log_y" => c.log_y = true,
+            _ => bail!(
+                "unknown chart option `{k}`; the options are png, title, x_label, y_label, group, where, log, log_x, log_y"
+            ),
+        }
+    }
+    if !c.png.ends_with(".png") {
+        bail!("a chart needs `png=PATH.png` among its options (after the second `|`)");
+    }
+    if c.y_label.is_empty() {
+        c.y_label = c.ys.iter().map(|y| y.1.as_str()).collect::<Vec<_>>().join(", ");
+    }
+    Ok(c)
+}
+
+/// A cell as a number: JSON numbers, and CSV cells that parse (NaN included, dropped later).
+fn as_f64(v: &serde_json::Value) -> Option<f64> {
+    match v {
+        serde_json::Value::Number(n) => n.as_f64(),
+        serde_json::Value::String(s) => s.trim().parse().ok(),
+        _ => None,
+    }
+}
+
+/// Rows, each with its file's path and stem (for `$file`).
+type FileRows = Vec<(PathBuf, String, Row)>;
+
+/// The rows of every file named.
+fn spec_rows(files: &[String], base: &Path) -> Result<FileRows> {
+    let mut out = Vec::new();
+    for f in files {
         let path = base.join(f);
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
         let rows = if f.ends_with(".json") { json_rows(&text) } else { csv_rows(&text) }
             .with_context(|| format!("parsing {}", path.display()))?;
         let stem = Path::new(f).file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-        for row in rows {
-            if let Some((k, want)) = &spec.filter {
-                let got = lookup(&row, k).map(|v| format_value(&v, "")).transpose()?.unwrap_or_default();
-                if &got != want {
-                    continue;
-                }
-            }
-            let mut cells = Vec::new();
-            for c in &spec.columns {
-                let cell = if c.key == "$file" {
-                    stem.clone()
-                } else {
-                    let v =
-                        lookup(&row, &c.key).ok_or_else(|| anyhow!("{}: no `{}` in a row", path.display(), c.key))?;
-                    format_value(&v, &c.format).with_context(|| format!("{}: column `{}`", path.display(), c.key))?
-                };
-                cells.push(cell);
-            }
-            out.push_str(&format!("| {} |\n", cells.join(" | ")));
-        }
+        out.extend(rows.into_iter().map(|r| (path.clone(), stem.clone(), r)));
     }
     Ok(out)
+}
+
+/// The chart of one block, and the Markdown image line that stands for it.
+fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::Chart, String)> {
+    use crate::output::plots::{Chart, Series, Style};
+    let text_of = |row: &Row, stem: &str, key: &str| -> Result<String> {
+        if key == "$file" {
+            return Ok(stem.to_string());
+        }
+        lookup(row, key).map(|v| format_value(&v, "")).transpose().map(Option::unwrap_or_default)
+    };
+    // series in the order their group first appears, one per y key within a group
+    let mut series: Vec<Series> = Vec::new();
+    for (path, stem, row) in spec_rows(&spec.files, base)? {
+        if let Some((k, want)) = &spec.filter {
+            if &text_of(&row, &stem, k)? != want {
+                continue;
+            }
+        }
+        let group = match &spec.group {
+            Some(g) => text_of(&row, &stem, g)?,
+            None => String::new(),
+        };
+        let p = path.display();
+        let x = lookup(&row, &spec.x).ok_or_else(|| anyhow!("{p}: no `{}` in a row", spec.x))?;
+        let x = as_f64(&x).ok_or_else(|| anyhow!("{p}: `{}` is not a number", spec.x))?;
+        for (key, label) in &spec.ys {
+            let y = lookup(&row, key).ok_or_else(|| anyhow!("{p}: no `{key}` in a row"))?;
+            let y = as_f64(&y).ok_or_else(|| anyhow!("{p}: `{key}` is not a number"))?;
+            let name = if group.is_empty() { label.clone() } else { format!("{group}: {label}") };
+            match series.iter_mut().find(|s| s.label == name) {
+                Some(s) => s.points.push((x, y)),
+                None => series.push(Series { label: name, points: vec![(x, y)], style: Style::LinePoints }),
+            }
+        }
+    }
+    for s in &mut series {
+        s.points.retain(|p| p.0.is_finite() && p.1.is_finite());
+        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    series.retain(|s| !s.points.is_empty());
+    if series.is_empty() {
+        bail!("the chart {} has no finite point in {}", spec.png, spec.files.join(" "));
+    }
+    let chart = Chart {
+        title: spec.title.clone(),
+        x_label: spec.x_label.clone(),
+        y_label: spec.y_label.clone(),
+        log_x: spec.log_x,
+        log_y: spec.log_y,
+        series,
+        ..Default::default()
+    };
+    let alt = if spec.title.is_empty() { spec.png.clone() } else { spec.title.clone() };
+    Ok((chart, format!("![{alt}]({})\n", spec.png)))
 }
 
 /// Rewrite every generated block of a Markdown text; `base` is the folder its paths are
 /// relative to. Errors name the line of the block.
 pub fn render(md: &str, base: &Path) -> Result<String> {
+    render_with(md, base, false)
+}
+
+/// [`render`], drawing each chart's PNG when `draw` is set; without it a chart's PNG must exist.
+fn render_with(md: &str, base: &Path, draw: bool) -> Result<String> {
     let mut out = String::with_capacity(md.len());
     let mut lines = md.split_inclusive('\n').enumerate();
     while let Some((no, line)) = lines.next() {
         out.push_str(line);
         let t = line.trim();
-        let Some(rest) = t.strip_prefix(OPEN) else { continue };
+        let (rest, chart) = match (t.strip_prefix(OPEN), t.strip_prefix(OPEN_CHART)) {
+            (Some(r), _) => (r, false),
+            (_, Some(r)) => (r, true),
+            _ => continue,
+        };
+        let what = if chart { "chart" } else { "table" };
         let spec_text =
             rest.strip_suffix("-->").ok_or_else(|| anyhow!("line {}: the block header must end with `-->`", no + 1))?;
-        let spec = parse_spec(spec_text).with_context(|| format!("line {}: generated table", no + 1))?;
+        let body = if chart {
+            let spec = parse_chart_spec(spec_text).with_context(|| format!("line {}: generated chart", no + 1))?;
+            let (c, md_line) = build_chart(&spec, base).with_context(|| format!("line {}", no + 1))?;
+            let png = base.join(&spec.png);
+            if draw {
+                crate::output::plots::line_chart(&png, &c).with_context(|| format!("line {}", no + 1))?;
+            } else if !png.exists() {
+                bail!("line {}: the chart {} is missing: run `sphgpu docs` to draw it", no + 1, png.display());
+            }
+            md_line
+        } else {
+            let spec = parse_spec(spec_text).with_context(|| format!("line {}: generated table", no + 1))?;
+            render_table(&spec, base).with_context(|| format!("line {}", no + 1))?
+        };
         let mut closed = false;
         for (_, l) in lines.by_ref() {
             if l.trim() == CLOSE {
-                out.push_str(&render_table(&spec, base).with_context(|| format!("line {}", no + 1))?);
+                out.push_str(&body);
                 out.push_str(l);
                 closed = true;
                 break;
             }
         }
         if !closed {
-            bail!("line {}: generated table without `{CLOSE}`", no + 1);
+            bail!("line {}: generated {what} without `{CLOSE}`", no + 1);
         }
     }
     Ok(out)
@@ -252,7 +446,7 @@ pub fn regenerate(root: &Path, files: &[PathBuf], check: bool) -> Result<Vec<Pat
         let path = if f.is_absolute() { f.clone() } else { root.join(f) };
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
         let base = path.parent().unwrap_or(Path::new("."));
-        let new = render(&text, base).with_context(|| path.display().to_string())?;
+        let new = render_with(&text, base, !check).with_context(|| path.display().to_string())?;
         if new != text {
             changed.push(f.clone());
             if !check {
@@ -296,6 +490,64 @@ mod tests {
         assert!(format!("{:#}", render(bad, &dir).unwrap_err()).contains("no `nope`"));
         let open = "<!-- generated: table r.json | pass -->\n";
         assert!(format!("{:#}", render(open, &dir).unwrap_err()).contains("without"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn charts_from_csv_with_groups_skip_stopped_rows_and_need_their_png() {
+        let dir = std::env::temp_dir().join(format!("sphgpu-docs-chart-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("img")).unwrap();
+        std::fs::write(
+            dir.join("l.csv"),
+            "resolution,rms_u,rms_v,configuration\n128,0.05,0.04,cuda pb1\n64,0.17,0.20,cpu pb1\n\
+             64,0.11,0.13,cpu pt100\n256,NaN,NaN,cuda pt100\n",
+        )
+        .unwrap();
+        let head = "<!-- generated: chart l.csv | resolution, rms_u=RMS u, rms_v=RMS v | png=img/c.png; \
+                    title=Re 10000, ladder; group=configuration; log -->\n";
+        let md = format!("{head}old\n<!-- end generated -->\n");
+        // the check (draw = false) wants the PNG; drawing makes it, and the block is its image line
+        let e = format!("{:#}", render(&md, &dir).unwrap_err());
+        assert!(e.contains("is missing") && e.contains("sphgpu docs"), "{e}");
+        let out = render_with(&md, &dir, true).unwrap();
+        assert_eq!(out, format!("{head}![Re 10000, ladder](img/c.png)\n<!-- end generated -->\n"));
+        assert!(std::fs::metadata(dir.join("img/c.png")).unwrap().len() > 1000);
+        assert_eq!(render(&out, &dir).unwrap(), out);
+        // the series: per group and y key, sorted by x, the NaN rung (a stopped run) left out
+        let spec =
+            parse_chart_spec(head.trim().strip_prefix(OPEN_CHART).unwrap().strip_suffix("-->").unwrap()).unwrap();
+        let (c, _) = build_chart(&spec, &dir).unwrap();
+        let got: Vec<(String, Vec<(f64, f64)>)> =
+            c.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect();
+        assert_eq!(
+            got,
+            vec![
+                ("cuda pb1: RMS u".to_string(), vec![(128.0, 0.05)]),
+                ("cuda pb1: RMS v".to_string(), vec![(128.0, 0.04)]),
+                ("cpu pb1: RMS u".to_string(), vec![(64.0, 0.17)]),
+                ("cpu pb1: RMS v".to_string(), vec![(64.0, 0.20)]),
+                ("cpu pt100: RMS u".to_string(), vec![(64.0, 0.11)]),
+                ("cpu pt100: RMS v".to_string(), vec![(64.0, 0.13)]),
+            ]
+        );
+        assert!(c.log_x && c.log_y);
+        assert_eq!(c.y_label, "RMS u, RMS v");
+        // a filter keeps one group; bad headers name what is wrong
+        let one = "l.csv | resolution, rms_u | png=img/d.png; where=configuration=cpu pt100";
+        let (c, _) = build_chart(&parse_chart_spec(one).unwrap(), &dir).unwrap();
+        assert_eq!(c.series.len(), 1);
+        assert_eq!(c.series[0].points, vec![(64.0, 0.11)]);
+        let e = format!("{:#}", parse_chart_spec("l.csv | resolution, rms_u | title=x").unwrap_err());
+        assert!(e.contains("png="), "{e}");
+        let e = format!("{:#}", parse_chart_spec("l.csv | resolution, rms_u | png=a.png; colour=red").unwrap_err());
+        assert!(e.contains("unknown chart option `colour`"), "{e}");
+        let e = format!("{:#}", parse_chart_spec("l.csv | resolution | png=a.png").unwrap_err());
+        assert!(e.contains("at least one y key"), "{e}");
+        let e = format!(
+            "{:#}",
+            build_chart(&parse_chart_spec("l.csv | resolution, nope | png=a.png").unwrap(), &dir).unwrap_err()
+        );
+        assert!(e.contains("no `nope`"), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

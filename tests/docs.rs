@@ -1,4 +1,4 @@
-//! The generated tables of README.md and docs/*.md match the result files they are made from
+//! The generated tables and charts of README.md and docs/*.md match the result files they are made from
 //! (`sphgpu docs` rewrites them; this test fails when someone edits a table by hand or commits a
 //! new result without regenerating).
 
@@ -15,4 +15,5 @@ fn generated_doc_tables_match_their_result_files() {
     // and the docs do carry generated tables (a test over no blocks would prove nothing)
     let text = std::fs::read_to_string(root.join("docs/validation.md")).unwrap();
     assert!(text.matches("<!-- generated: table ").count() >= 8);
+    assert!(text.matches("<!-- generated: chart ").count() >= 1);
 }
