@@ -30,7 +30,7 @@ PY
 done
 done
 python3 - <<'PY'
-import glob, json, math, os, re
+import glob, json, os, re
 rows = []
 for f in sorted(glob.glob("docs/results/cavity-re10000-*-*-*.json")):
     m = re.fullmatch(r"cavity-re10000-(\d+)-([a-z0-9]+)-(cpu|cuda)\.json", os.path.basename(f))

@@ -147,6 +147,15 @@ fn lookup(row: &Row, key: &str) -> Option<serde_json::Value> {
     Some(cur.clone())
 }
 
+/// A key's value as plain text for filters and groups: `$file` is the file's stem, a missing key
+/// the empty string.
+fn text_of(row: &Row, stem: &str, key: &str) -> Result<String> {
+    if key == "$file" {
+        return Ok(stem.to_string());
+    }
+    lookup(row, key).map(|v| format_value(&v, "")).transpose().map(Option::unwrap_or_default)
+}
+
 fn thousands(v: i64) -> String {
     let s = v.unsigned_abs().to_string();
     let mut out = String::new();
@@ -204,8 +213,7 @@ fn render_table(spec: &Spec, base: &Path) -> Result<String> {
     out.push_str(&format!("|{}\n", "---|".repeat(spec.columns.len())));
     for (path, stem, row) in spec_rows(&spec.files, base)? {
         if let Some((k, want)) = &spec.filter {
-            let got = lookup(&row, k).map(|v| format_value(&v, "")).transpose()?.unwrap_or_default();
-            if &got != want {
+            if &text_of(&row, &stem, k)? != want {
                 continue;
             }
         }
@@ -335,12 +343,6 @@ fn spec_rows(files: &[String], base: &Path) -> Result<FileRows> {
 /// The chart of one block, and the Markdown image line that stands for it.
 fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::Chart, String)> {
     use crate::output::plots::{Chart, Series, Style};
-    let text_of = |row: &Row, stem: &str, key: &str| -> Result<String> {
-        if key == "$file" {
-            return Ok(stem.to_string());
-        }
-        lookup(row, key).map(|v| format_value(&v, "")).transpose().map(Option::unwrap_or_default)
-    };
     // series in the order their group first appears, one per y key within a group
     let mut series: Vec<Series> = Vec::new();
     for (path, stem, row) in spec_rows(&spec.files, base)? {
