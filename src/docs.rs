@@ -23,11 +23,16 @@
 //! <!-- end generated -->
 //! ```
 //!
-//! one line with points per Y_KEY (and per value of `group=KEY`, `$file` for one per file), points
+//! one line with points per Y_KEY (and per value of `group=KEY [KEY ...]`, `$file` for one per
+//! file; with one Y_KEY a grouped series is named by its group alone: the values joined by `, `,
+//! or `legend=TEMPLATE` with `{KEY}` for each value, `legend={backend}, h/dr = {h_over_dr}`), points
 //! sorted by x, rows whose x or y is not a finite number left out (a ladder rung that stopped).
-//! Options, `;`-separated: `png=PATH` (required; relative to the Markdown file), `title=TEXT`,
-//! `x_label=TEXT`, `y_label=TEXT`, `group=KEY`, `where=KEY=VALUE`, `log` (both axes), `log_x`,
-//! `log_y`. `sphgpu docs` redraws the PNG; `--check` rebuilds the chart's data (so a chart whose
+//! A Y_KEY may also be `mean(KEY KEY ...)`, the mean of those keys in the row (the mean RMS error
+//! of the two cavity profiles). Options, `;`-separated: `png=PATH` (required; relative to the
+//! Markdown file), `title=TEXT`, `x_label=TEXT`, `y_label=TEXT`, `group=KEY ...`, `legend=TEMPLATE`, `where=KEY=VALUE`,
+//! `log` (both axes), `log_x`, `log_y`, `points` (markers without lines), `pareto` (a dashed
+//! Pareto front over every point drawn: no other point has both a smaller x and a smaller y, as
+//! the accuracy-against-speed charts want). `sphgpu docs` redraws the PNG; `--check` rebuilds the chart's data (so a chart whose
 //! file lost a column fails) and fails when the PNG is missing, but does not compare pixels.
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -243,10 +248,13 @@ struct ChartSpec {
     title: String,
     x_label: String,
     y_label: String,
-    group: Option<String>,
+    group: Vec<String>,
+    legend: Option<String>,
     filter: Option<(String, String)>,
     log_x: bool,
     log_y: bool,
+    points: bool,
+    pareto: bool,
 }
 
 fn parse_chart_spec(s: &str) -> Result<ChartSpec> {
@@ -280,10 +288,13 @@ fn parse_chart_spec(s: &str) -> Result<ChartSpec> {
         title: String::new(),
         x_label: keys[0].to_string(),
         y_label: String::new(),
-        group: None,
+        group: Vec::new(),
+        legend: None,
         filter: None,
         log_x: false,
         log_y: false,
+        points: false,
+        pareto: false,
     };
     for o in parts.next().unwrap_or("").split(';').map(str::trim).filter(|o| !o.is_empty()) {
         let (k, v) = o.split_once('=').map_or((o, ""), |(k, v)| (k.trim(), v.trim()));
@@ -292,7 +303,8 @@ fn parse_chart_spec(s: &str) -> Result<ChartSpec> {
             "title" => c.title = v.to_string(),
             "x_label" => c.x_label = v.to_string(),
             "y_label" => c.y_label = v.to_string(),
-            "group" => c.group = Some(v.to_string()),
+            "group" => c.group = v.split_whitespace().map(String::from).collect(),
+            "legend" => c.legend = Some(v.to_string()),
             "where" => {
                 let (a, b) = v.split_once('=').ok_or_else(|| anyhow!("expected `where=KEY=VALUE`, got `{o}`"))?;
                 c.filter = Some((a.trim().to_string(), b.trim().to_string()));
@@ -300,9 +312,22 @@ fn parse_chart_spec(s: &str) -> Result<ChartSpec> {
             "log" => (c.log_x, c.log_y) = (true, true),
             "log_x" => c.log_x = true,
             "log_y" => c.log_y = true,
+            "points" => c.points = true,
+            "pareto" => c.pareto = true,
             _ => bail!(
-                "unknown chart option `{k}`; the options are png, title, x_label, y_label, group, where, log, log_x, log_y"
+                "unknown chart option `{k}`; the options are png, title, x_label, y_label, group, legend, where, \
+                 log, log_x, log_y, points, pareto"
             ),
+        }
+    }
+    if let Some(t) = &c.legend {
+        // every `{KEY}` of the template must be a group key, and a template needs one
+        let keys: Vec<&str> = t.split('{').skip(1).filter_map(|p| p.split_once('}').map(|q| q.0)).collect();
+        if keys.is_empty() {
+            bail!("`legend={t}` has no `{{KEY}}`; write the group keys' values into it, `legend=h/dr = {{h_over_dr}}`");
+        }
+        if let Some(k) = keys.iter().find(|k| !c.group.iter().any(|g| g == *k)) {
+            bail!("`legend={t}` names `{{{k}}}`, which is not a group key (`group={}`)", c.group.join(" "));
         }
     }
     if !c.png.ends_with(".png") {
@@ -320,6 +345,24 @@ fn as_f64(v: &serde_json::Value) -> Option<f64> {
         serde_json::Value::Number(n) => n.as_f64(),
         serde_json::Value::String(s) => s.trim().parse().ok(),
         _ => None,
+    }
+}
+
+/// A chart's y value in a row: a key, or `mean(KEY KEY ...)`.
+fn y_value(row: &Row, key: &str) -> Result<f64> {
+    let one = |k: &str| -> Result<f64> {
+        let v = lookup(row, k).ok_or_else(|| anyhow!("no `{k}` in a row"))?;
+        as_f64(&v).ok_or_else(|| anyhow!("`{k}` is not a number"))
+    };
+    match key.strip_prefix("mean(").and_then(|k| k.strip_suffix(')')) {
+        Some(keys) => {
+            let keys: Vec<&str> = keys.split_whitespace().collect();
+            if keys.is_empty() {
+                bail!("`{key}` names no key (write `mean(KEY KEY ...)`)");
+            }
+            Ok(keys.iter().map(|k| one(k)).sum::<Result<f64>>()? / keys.len() as f64)
+        }
+        None => one(key),
     }
 }
 
@@ -351,20 +394,30 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
                 continue;
             }
         }
-        let group = match &spec.group {
-            Some(g) => text_of(&row, &stem, g)?,
-            None => String::new(),
+        let group = match &spec.legend {
+            Some(t) => {
+                let mut g = t.clone();
+                for k in &spec.group {
+                    g = g.replace(&format!("{{{k}}}"), &text_of(&row, &stem, k)?);
+                }
+                g
+            }
+            None => spec.group.iter().map(|k| text_of(&row, &stem, k)).collect::<Result<Vec<_>>>()?.join(", "),
         };
         let p = path.display();
         let x = lookup(&row, &spec.x).ok_or_else(|| anyhow!("{p}: no `{}` in a row", spec.x))?;
         let x = as_f64(&x).ok_or_else(|| anyhow!("{p}: `{}` is not a number", spec.x))?;
+        let style = if spec.points { Style::Points } else { Style::LinePoints };
         for (key, label) in &spec.ys {
-            let y = lookup(&row, key).ok_or_else(|| anyhow!("{p}: no `{key}` in a row"))?;
-            let y = as_f64(&y).ok_or_else(|| anyhow!("{p}: `{key}` is not a number"))?;
-            let name = if group.is_empty() { label.clone() } else { format!("{group}: {label}") };
+            let y = y_value(&row, key).with_context(|| format!("{p}"))?;
+            let name = match (group.is_empty(), spec.ys.len()) {
+                (true, _) => label.clone(),
+                (false, 1) => group.clone(), // one y key: the group names its series
+                _ => format!("{group}: {label}"),
+            };
             match series.iter_mut().find(|s| s.label == name) {
                 Some(s) => s.points.push((x, y)),
-                None => series.push(Series { label: name, points: vec![(x, y)], style: Style::LinePoints }),
+                None => series.push(Series { label: name, points: vec![(x, y)], style }),
             }
         }
     }
@@ -375,6 +428,14 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
     series.retain(|s| !s.points.is_empty());
     if series.is_empty() {
         bail!("the chart {} has no finite point in {}", spec.png, spec.files.join(" "));
+    }
+    if spec.pareto {
+        let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).collect();
+        let mut front: Vec<(f64, f64)> =
+            crate::validate::analytic::pareto_front(&all).into_iter().map(|i| all[i]).collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        front.dedup();
+        series.push(Series { label: "Pareto front".into(), points: front, style: Style::Dashed });
     }
     let chart = Chart {
         title: spec.title.clone(),
@@ -550,6 +611,52 @@ mod tests {
             build_chart(&parse_chart_spec("l.csv | resolution, nope | png=a.png").unwrap(), &dir).unwrap_err()
         );
         assert!(e.contains("no `nope`"), "{e}");
+        // accuracy against speed: the mean of two keys as markers, and the Pareto front over all
+        // groups (the cpu point at 3 s is slower and worse than the gpu one at 2 s, so not on it)
+        std::fs::write(
+            dir.join("t.csv"),
+            "wall_s,rms_u,rms_v,configuration\n1,0.5,0.25,gpu\n2,0.25,0.25,gpu\n3,0.5,0.5,cpu\n\
+             4,0.125,0.0625,cpu\n",
+        )
+        .unwrap();
+        let spec = "t.csv | wall_s, mean(rms_u rms_v)=mean RMS | png=img/e.png; group=configuration; points; pareto";
+        let (c, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
+        let got: Vec<(String, Vec<(f64, f64)>)> =
+            c.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect();
+        assert_eq!(
+            got,
+            vec![
+                ("gpu".to_string(), vec![(1.0, 0.375), (2.0, 0.25)]),
+                ("cpu".to_string(), vec![(3.0, 0.5), (4.0, 0.09375)]),
+                ("Pareto front".to_string(), vec![(1.0, 0.375), (2.0, 0.25), (4.0, 0.09375)]),
+            ]
+        );
+        assert_eq!(c.series[0].style, crate::output::plots::Style::Points);
+        // several group keys, named by a template; a template naming another key is refused
+        let spec =
+            "t.csv | wall_s, rms_u | png=img/f.png; group=configuration rms_v; legend={configuration} at {rms_v}";
+        let (c2, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
+        let labels: Vec<&str> = c2.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels, ["gpu at 0.25", "cpu at 0.5", "cpu at 0.0625"]);
+        let spec = "t.csv | wall_s, rms_u | png=img/f.png; group=configuration rms_v";
+        let (c2, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
+        assert_eq!(c2.series[0].label, "gpu, 0.25");
+        let e = format!(
+            "{:#}",
+            parse_chart_spec("t.csv | wall_s, rms_u | png=a.png; group=configuration; legend={wall_s}").unwrap_err()
+        );
+        assert!(e.contains("`{wall_s}`, which is not a group key"), "{e}");
+        assert_eq!(c.series[2].style, crate::output::plots::Style::Dashed);
+        let e = format!(
+            "{:#}",
+            build_chart(&parse_chart_spec("t.csv | wall_s, mean() | png=a.png").unwrap(), &dir).unwrap_err()
+        );
+        assert!(e.contains("names no key"), "{e}");
+        let e = format!(
+            "{:#}",
+            build_chart(&parse_chart_spec("t.csv | wall_s, mean(rms_u rms_w) | png=a.png").unwrap(), &dir).unwrap_err()
+        );
+        assert!(e.contains("no `rms_w`"), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }
