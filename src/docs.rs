@@ -28,7 +28,7 @@
 //! or `legend=TEMPLATE` with `{KEY}` for each value, `legend={backend}, h/dr = {h_over_dr}`), points
 //! sorted by x, rows whose x or y is not a finite number left out (a ladder rung that stopped).
 //! A Y_KEY may also be `mean(KEY KEY ...)`, the mean of those keys in the row (the mean RMS error
-//! of the two cavity profiles). Options, `;`-separated: `png=PATH` (required; relative to the
+//! of the two cavity profiles), or `abs(KEY)` (a signed error on a log axis). Options, `;`-separated: `png=PATH` (required; relative to the
 //! Markdown file), `title=TEXT`, `x_label=TEXT`, `y_label=TEXT`, `group=KEY ...`, `legend=TEMPLATE`, `where=KEY=VALUE`,
 //! `log` (both axes), `log_x`, `log_y`, `points` (markers without lines), `pareto` (a dashed
 //! Pareto front over every point drawn: no other point has both a smaller x and a smaller y, as
@@ -348,12 +348,15 @@ fn as_f64(v: &serde_json::Value) -> Option<f64> {
     }
 }
 
-/// A chart's y value in a row: a key, or `mean(KEY KEY ...)`.
+/// A chart's y value in a row: a key, `abs(KEY)` or `mean(KEY KEY ...)`.
 fn y_value(row: &Row, key: &str) -> Result<f64> {
     let one = |k: &str| -> Result<f64> {
         let v = lookup(row, k).ok_or_else(|| anyhow!("no `{k}` in a row"))?;
         as_f64(&v).ok_or_else(|| anyhow!("`{k}` is not a number"))
     };
+    if let Some(k) = key.strip_prefix("abs(").and_then(|k| k.strip_suffix(')')) {
+        return Ok(one(k.trim())?.abs());
+    }
     match key.strip_prefix("mean(").and_then(|k| k.strip_suffix(')')) {
         Some(keys) => {
             let keys: Vec<&str> = keys.split_whitespace().collect();
@@ -435,9 +438,11 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
             crate::validate::analytic::pareto_front(&all).into_iter().map(|i| all[i]).collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
         front.dedup();
-        series.push(Series { label: "Pareto front".into(), points: front, style: Style::Dashed });
+        // a front of one point (one run dominates) is a marker, since a line of one point is not drawn
+        let style = if front.len() == 1 { Style::Points } else { Style::Dashed };
+        series.push(Series { label: "Pareto front".into(), points: front, style });
     }
-    let chart = Chart {
+    let mut chart = Chart {
         title: spec.title.clone(),
         x_label: spec.x_label.clone(),
         y_label: spec.y_label.clone(),
@@ -446,6 +451,8 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
         series,
         ..Default::default()
     };
+    // the legend goes where it hides the fewest points
+    chart.legend = crate::output::plots::quiet_corner(&chart).with_context(|| format!("chart {}", spec.png))?;
     let alt = if spec.title.is_empty() { spec.png.clone() } else { spec.title.clone() };
     Ok((chart, format!("![{alt}]({})\n", spec.png)))
 }
@@ -657,6 +664,9 @@ mod tests {
             build_chart(&parse_chart_spec("t.csv | wall_s, mean(rms_u rms_w) | png=a.png").unwrap(), &dir).unwrap_err()
         );
         assert!(e.contains("no `rms_w`"), "{e}");
+        let row: Row = vec![("e".into(), serde_json::json!(-0.75)), ("f".into(), serde_json::json!("0.25"))];
+        assert_eq!(y_value(&row, "abs(e)").unwrap(), 0.75);
+        assert_eq!(y_value(&row, "mean(e f)").unwrap(), -0.25);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -115,6 +115,54 @@ pub fn line_chart(path: &Path, chart: &Chart) -> Result<()> {
     })
 }
 
+/// The corner of a [`line_chart`] whose legend box would cover the fewest data points (ties go
+/// to the upper right, then upper left, lower right, lower left). The box is estimated from the
+/// labels' lengths and the number of labelled series at the line chart's font size.
+pub fn quiet_corner(chart: &Chart) -> Result<Legend> {
+    let prep = prepare_chart(chart)?;
+    // the plot area of a 900 x 650 line chart, roughly: margins, tick labels and the caption off
+    let (plot_w, plot_h) = (775.0, 520.0);
+    let labels: Vec<&str> = chart.series.iter().map(|s| s.label.as_str()).filter(|l| !l.is_empty()).collect();
+    let box_w = (labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64 * 9.0 + 60.0) / plot_w;
+    let box_h = (labels.len() as f64 * 21.0 + 20.0) / plot_h;
+    // each point as a fraction of the axes (0 at the left / bottom), log axes in log space
+    let frac = |v: f64, (lo, hi): (f64, f64), log: bool| {
+        if log {
+            (v.log10() - lo.log10()) / (hi.log10() - lo.log10())
+        } else {
+            (v - lo) / (hi - lo)
+        }
+    };
+    let pts: Vec<(f64, f64)> = chart
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .map(|&(x, y)| (frac(x, prep.x, chart.log_x), frac(y, prep.y, chart.log_y)))
+        .collect();
+    let corners = [
+        (Legend::UpperRight, 1.0 - box_w, 1.0 - box_h),
+        (Legend::UpperLeft, 0.0, 1.0 - box_h),
+        (Legend::LowerRight, 1.0 - box_w, 0.0),
+        (Legend::LowerLeft, 0.0, 0.0),
+    ];
+    let covered = |x0: f64, y0: f64| {
+        // a margin of a marker's size around the box
+        let (mx, my) = (8.0 / plot_w, 8.0 / plot_h);
+        pts.iter()
+            .filter(|p| p.0 >= x0 - mx && p.0 <= x0 + box_w + mx && p.1 >= y0 - my && p.1 <= y0 + box_h + my)
+            .count()
+    };
+    let mut best = (Legend::UpperRight, usize::MAX);
+    for (corner, x0, y0) in corners {
+        let n = covered(x0, y0);
+        if n < best.1 {
+            best = (corner, n);
+        }
+    }
+    Ok(best.0)
+}
+
 /// Several charts side by side in one PNG (each panel 700x600), e.g. u-profile and v-profile.
 ///
 /// Every chart is validated like in [`line_chart`]; an empty `charts` slice is an error.
@@ -1149,5 +1197,31 @@ fn linear_formatter(lo: f64, hi: f64) -> impl Fn(&f64) -> String {
         } else {
             trim_zeros(&format!("{v:.dec$}"))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_legend_goes_to_the_corner_with_the_fewest_points() {
+        let series = |points: Vec<(f64, f64)>| Series { label: "a series".into(), points, style: Style::Points };
+        // a diagonal from lower left to upper right leaves the other two corners free
+        let mut c =
+            Chart { series: vec![series((0..20).map(|i| (i as f64, i as f64)).collect())], ..Default::default() };
+        assert_eq!(quiet_corner(&c).unwrap(), Legend::UpperLeft);
+        // points in three corners: the lower right is free
+        c.series = vec![series(vec![(0.0, 0.0), (0.0, 10.0), (10.0, 10.0)])];
+        assert_eq!(quiet_corner(&c).unwrap(), Legend::LowerRight);
+        // on log axes the fractions are taken in log space: 1, 10, 100 are evenly spread, so the
+        // falling diagonal leaves the upper right free (on linear axes 10 would sit low)
+        c.log_x = true;
+        c.log_y = true;
+        c.series = vec![series(vec![(1.0, 100.0), (10.0, 10.0), (100.0, 1.0), (1.0, 1.0)])];
+        assert_eq!(quiet_corner(&c).unwrap(), Legend::UpperRight);
+        // an empty chart is an error, not a corner
+        c.series.clear();
+        assert!(quiet_corner(&c).is_err());
     }
 }
