@@ -474,7 +474,7 @@ fn render(path: &Path, size: (u32, u32), draw: impl FnOnce(&Area<'_>) -> Result<
             .create(true)
             .truncate(false)
             .open(path)
-            .map_err(|e| anyhow!("cannot write file: {e}"))?;
+            .map_err(|e| super::write_error(path, &e))?;
         let mut file = BitMapBackend::new(path, size);
         file.blit_bitmap((0, 0), size, &buf).map_err(|e| anyhow!("cannot copy image: {e}"))?;
         file.present().map_err(|e| anyhow!("cannot write PNG: {e}"))?;
