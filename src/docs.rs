@@ -30,9 +30,10 @@
 //! A Y_KEY may also be `mean(KEY KEY ...)`, the mean of those keys in the row (the mean RMS error
 //! of the two cavity profiles), or `abs(KEY)` (a signed error on a log axis). Options, `;`-separated: `png=PATH` (required; relative to the
 //! Markdown file), `title=TEXT`, `x_label=TEXT`, `y_label=TEXT`, `group=KEY ...`, `legend=TEMPLATE`, `where=KEY=VALUE`,
-//! `log` (both axes), `log_x`, `log_y`, `points` (markers without lines), `pareto` (a dashed
-//! Pareto front over every point drawn: no other point has both a smaller x and a smaller y, as
-//! the accuracy-against-speed charts want). `sphgpu docs` redraws the PNG; `--check` rebuilds the chart's data (so a chart whose
+//! `log` (both axes), `log_x`, `log_y` (values of zero or less are left out there), `points`
+//! (markers without lines), `pareto` (a dashed Pareto front over every point drawn: no other point
+//! has both a smaller x and a smaller y, as the accuracy-against-speed charts want; when one point
+//! dominates all, its series is named the front instead). `sphgpu docs` redraws the PNG; `--check` rebuilds the chart's data (so a chart whose
 //! file lost a column fails) and fails when the PNG is missing, but does not compare pixels.
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -329,6 +330,9 @@ fn parse_chart_spec(s: &str) -> Result<ChartSpec> {
         if let Some(k) = keys.iter().find(|k| !c.group.iter().any(|g| g == *k)) {
             bail!("`legend={t}` names `{{{k}}}`, which is not a group key (`group={}`)", c.group.join(" "));
         }
+        if let Some(g) = c.group.iter().find(|g| !keys.contains(&g.as_str())) {
+            bail!("`legend={t}` leaves out the group key `{g}`, so series that differ only in it would merge; add `{{{g}}}`");
+        }
     }
     if !c.png.ends_with(".png") {
         bail!("a chart needs `png=PATH.png` among its options (after the second `|`)");
@@ -424,8 +428,10 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
             }
         }
     }
+    // a log axis cannot show zero or less (an exact zero error): such points go with the non-finite
     for s in &mut series {
-        s.points.retain(|p| p.0.is_finite() && p.1.is_finite());
+        s.points
+            .retain(|p| p.0.is_finite() && p.1.is_finite() && (!spec.log_x || p.0 > 0.0) && (!spec.log_y || p.1 > 0.0));
         s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
     series.retain(|s| !s.points.is_empty());
@@ -438,9 +444,15 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
             crate::validate::analytic::pareto_front(&all).into_iter().map(|i| all[i]).collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
         front.dedup();
-        // a front of one point (one run dominates) is a marker, since a line of one point is not drawn
-        let style = if front.len() == 1 { Style::Points } else { Style::Dashed };
-        series.push(Series { label: "Pareto front".into(), points: front, style });
+        if let [only] = front[..] {
+            // one run dominates every other: a line of one point is not drawn, and a marker on
+            // top would hide that run's own, so the series holding it is named the front
+            if let Some(s) = series.iter_mut().find(|s| s.points.contains(&only)) {
+                s.label.push_str(" (the Pareto front)");
+            }
+        } else {
+            series.push(Series { label: "Pareto front".into(), points: front, style: Style::Dashed });
+        }
     }
     let mut chart = Chart {
         title: spec.title.clone(),
@@ -653,6 +665,34 @@ mod tests {
             parse_chart_spec("t.csv | wall_s, rms_u | png=a.png; group=configuration; legend={wall_s}").unwrap_err()
         );
         assert!(e.contains("`{wall_s}`, which is not a group key"), "{e}");
+        let e = format!(
+            "{:#}",
+            parse_chart_spec("t.csv | wall_s, rms_u | png=a.png; group=configuration rms_v; legend={rms_v}")
+                .unwrap_err()
+        );
+        assert!(e.contains("leaves out the group key `configuration`"), "{e}");
+        let e = format!(
+            "{:#}",
+            parse_chart_spec("t.csv | wall_s, rms_u | png=a.png; group=configuration; legend=no key").unwrap_err()
+        );
+        assert!(e.contains("has no `{KEY}`"), "{e}");
+        // several y keys in a group: `group: label`; the legend goes where quiet_corner puts it
+        let spec = "t.csv | wall_s, rms_u=u, rms_v=v | png=img/g.png; group=configuration; log";
+        let (c3, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
+        let labels: Vec<&str> = c3.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels, ["gpu: u", "gpu: v", "cpu: u", "cpu: v"]);
+        assert_eq!(c3.legend, crate::output::plots::quiet_corner(&c3).unwrap());
+        // one point that dominates all others: no front series, its own series is named the front;
+        // a zero on a log axis is left out rather than failing the chart
+        std::fs::write(dir.join("u.csv"), "wall_s,err,configuration\n1,0.1,gpu\n2,0.5,cpu\n3,0,cpu\n").unwrap();
+        let spec = "u.csv | wall_s, err | png=img/h.png; group=configuration; points; pareto; log";
+        let (c4, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
+        let got: Vec<(String, Vec<(f64, f64)>)> =
+            c4.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect();
+        assert_eq!(
+            got,
+            [("gpu (the Pareto front)".to_string(), vec![(1.0, 0.1)]), ("cpu".to_string(), vec![(2.0, 0.5)])]
+        );
         assert_eq!(c.series[2].style, crate::output::plots::Style::Dashed);
         let e = format!(
             "{:#}",

@@ -22,7 +22,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp); // no half-written .part left behind on a full disk
         return Err(write_error(path, &e));
     }
-    std::fs::rename(&tmp, path).map_err(|e| anyhow!("cannot rename {} into place: {e}", path.display()))?;
+    if let Err(e) = std::fs::rename(&tmp, path) {
+        let _ = std::fs::remove_file(&tmp);
+        bail!("cannot rename {} into place: {e}", path.display());
+    }
     Ok(())
 }
 
@@ -84,6 +87,12 @@ mod tests {
         let msg = write_atomic(&target, b"a,b\n").unwrap_err().to_string();
         assert!(msg.contains("cannot write") && msg.contains("x.csv"), "{msg}");
         assert!(!target.exists() && !dir.join("missing-folder/x.csv.part").exists());
+        // a rename that fails (a folder holds the name) leaves no .part either
+        let blocked = dir.join("y.csv");
+        std::fs::create_dir_all(blocked.join("inside")).unwrap();
+        let msg = write_atomic(&blocked, b"a,b\n").unwrap_err().to_string();
+        assert!(msg.contains("cannot rename") && msg.contains("y.csv"), "{msg}");
+        assert!(!dir.join("y.csv.part").exists());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

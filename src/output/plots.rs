@@ -468,16 +468,14 @@ fn render(path: &Path, size: (u32, u32), draw: impl FnOnce(&Area<'_>) -> Result<
             draw(&root)?;
             root.present()?;
         }
-        // Probe first so that an unwritable target gives a clean OS error message.
-        std::fs::OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(path)
-            .map_err(|e| super::write_error(path, &e))?;
-        let mut file = BitMapBackend::new(path, size);
-        file.blit_bitmap((0, 0), size, &buf).map_err(|e| anyhow!("cannot copy image: {e}"))?;
-        file.present().map_err(|e| anyhow!("cannot write PNG: {e}"))?;
+        // encode in memory, then write through write_atomic: a full disk names its fix and never
+        // leaves a truncated PNG under the real name
+        let mut png = Vec::new();
+        use image::ImageEncoder;
+        image::codecs::png::PngEncoder::new(&mut png)
+            .write_image(&buf, w, h, image::ColorType::Rgb8)
+            .map_err(|e| anyhow!("cannot encode PNG: {e}"))?;
+        super::write_atomic(path, &png)?;
         Ok(())
     }));
     match outcome {
