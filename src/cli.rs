@@ -915,7 +915,7 @@ fn validate_dambreak(a: &ValidateArgs) -> Result<()> {
         "initial_surface": run.initial_surface,
         "surface_at_T1": run.surface_at_t1,
     });
-    write_record(&out, record, &res.summary)?;
+    write_record(&out, record, &res.summary, &scene, &a.sets)?;
     println!("series  T_exp   Z_exp   Z_sph   Z_sph-Z_exp");
     for p in &e.points {
         println!("{:<7} {:<7.3} {:<7.3} {:<7.3} {:+.3}", p.a_in, p.t_exp, p.z_exp, p.z_sph, p.z_sph - p.z_exp);
@@ -1348,8 +1348,14 @@ fn write_record(
     out: &std::path::Path,
     mut record: serde_json::Value,
     s: &crate::output::report::RunSummary,
+    scene: &Scene,
+    sets: &[String],
 ) -> Result<()> {
     if let Some(m) = record.as_object_mut() {
+        // what ran: the --set overrides of this call (a ladder's variant and resolution among
+        // them) and the whole scene after them (a resumed run's scene is its checkpoint's)
+        m.insert("overrides".into(), serde_json::json!(sets));
+        m.insert("scene".into(), serde_json::to_value(scene)?);
         m.insert("wall_seconds".into(), serde_json::json!(s.wall_seconds));
         m.insert("particles".into(), serde_json::json!(s.particles));
         m.insert("steps".into(), serde_json::json!(s.steps));
@@ -1479,7 +1485,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
         "resumed_at": resumed_at,
     });
-    write_record(&out, record, &res.summary)?;
+    write_record(&out, record, &res.summary, &scene, &a.sets)?;
     println!("case            Re     N        RMS u    max u    RMS {w}    max {w}    bound   result");
     let pass = err.rms_u <= case.bound && err.rms_v <= case.bound;
     println!(

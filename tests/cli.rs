@@ -277,6 +277,13 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert_eq!(ra["errors"], rb["errors"], "the resumed validation's errors are the uninterrupted one's");
     assert_eq!(ra["averaged_samples"], rb["averaged_samples"]);
     assert_eq!(rb["resumed_at"], serde_json::json!(1.0));
+    // the record says what ran: this call's overrides and the whole scene after them (the
+    // resumed run's scene is its checkpoint's, with this call's end time)
+    let sets: Vec<&str> = rb["overrides"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(sets, ["particles.resolution=16", "time.steady_tol=0", "time.t_end=3"]);
+    assert_eq!(rb["scene"]["particles"]["resolution"], serde_json::json!(16));
+    assert_eq!(rb["scene"]["time"]["t_end"], serde_json::json!(3.0));
+    assert_eq!(ra["scene"], rb["scene"], "the resumed run's scene is the uninterrupted one's");
     assert!(ra["errors"]["rms_u"].as_f64().unwrap() > 0.0);
     // every column but wall_s (the wall clock) bit for bit: the same printed digits parse to the same f64
     assert_eq!(diagnostics(&a), diagnostics(&b), "diagnostics bit for bit");
@@ -348,7 +355,14 @@ fn ladder_variants_apply_their_overrides() {
     assert_eq!(rows.len(), 3, "{rows:?}");
     assert!(rows[1].starts_with("16,") && rows[1].ends_with(",cpu plain,\"\""), "{}", rows[1]);
     assert!(rows[2].ends_with(",cpu soft,\"stopped at t = 0.200 s after 10 steps: density deviation\""), "{}", rows[2]);
-    assert!(dir.path().join("n16_cpu_plain").join("validation.json").exists());
+    // each rung's record names its overrides: the ladder's, the variant's, then the resolution
+    let rec = |d: &str| -> serde_json::Value {
+        serde_json::from_str(&read(&dir.path().join(d).join("validation.json"))).unwrap()
+    };
+    let plain = rec("n16_cpu_plain");
+    assert_eq!(plain["overrides"], serde_json::json!(["time.t_end=0.25", "particles.resolution=16"]));
+    assert_eq!(plain["scene"]["particles"]["resolution"], serde_json::json!(16));
+    assert_ne!(plain["scene"]["eos"]["sound_speed"], serde_json::json!(1.2));
 }
 
 /// `validate droplet --refit`: the recorded 100-across history of the better-conditioned drop
