@@ -1114,7 +1114,8 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                 Some(d) if densities.len() > 1 => format!(" {d}"),
                 _ => String::new(),
             };
-            if variants.len() > 1 {
+            // a variant the command line named keeps its name, alone too
+            if variants.len() > 1 || !a.variants.is_empty() {
                 suffix.push_str(&format!(" {vlabel}"));
             }
             for &b in &backends {
@@ -1141,6 +1142,12 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
             }
         }
     }
+    // a sole configuration is named by the backend it ran on (what `auto` resolved to), then
+    // what its label adds after the backend (a named variant)
+    let sole_label = |kind: String, label: &str| match label.split_once(' ') {
+        Some((_, rest)) => format!("{kind} {rest}"),
+        None => kind,
+    };
     struct Rung {
         n: u32,
         rms_u: f64,
@@ -1166,7 +1173,10 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
             if let Some(d) = c.density {
                 sub.sets.push(format!("density={d:?}"));
             }
-            let dir = if configs.len() > 1 {
+            // a named variant keeps its name in the folder even when it is the only one, so rungs
+            // of one variant run in separate calls land where scripts/re10000_ladder_records.sh
+            // reads them (nN_BACKEND_LABEL)
+            let dir = if configs.len() > 1 || !a.variants.is_empty() {
                 base.join(format!("n{n}_{}", tag.replace(' ', "_")))
             } else {
                 base.join(format!("n{n}"))
@@ -1201,7 +1211,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                     label: if configs.len() > 1 {
                         tag.clone()
                     } else {
-                        format!("{:?}", c.backend.resolve()).to_lowercase()
+                        sole_label(format!("{:?}", c.backend.resolve()).to_lowercase(), tag)
                     },
                     stopped: Some(why),
                 });
@@ -1216,7 +1226,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                 rms_v: e["rms_v"].as_f64().unwrap_or(f64::NAN),
                 wall: rec["wall_seconds"].as_f64().unwrap_or(f64::NAN),
                 steps: rec["steps"].as_f64().unwrap_or(f64::NAN),
-                label: if configs.len() > 1 { tag.clone() } else { kind },
+                label: if configs.len() > 1 { tag.clone() } else { sole_label(kind, tag) },
                 stopped: None,
             });
         }

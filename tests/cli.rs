@@ -365,6 +365,23 @@ fn ladder_variants_apply_their_overrides() {
     assert_ne!(plain["scene"]["eos"]["sound_speed"], serde_json::json!(1.2));
 }
 
+/// One named variant alone keeps its name in the rung folder (nN_BACKEND_LABEL), so the rungs of
+/// a variant run in separate calls sit where the records script looks for them.
+#[test]
+fn a_single_variant_names_its_rung_folder() {
+    let (dir, o, rows) = cavity_ladder(
+        "ladder-one-variant",
+        &["--ladder", "16", "--set", "time.t_end=0.05", "--variant", "g7:eos.gamma=7"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    assert!(rows[1].contains(",cpu g7"), "the ladder's row names the variant: {}", rows[1]);
+    let rec: serde_json::Value =
+        serde_json::from_str(&read(&dir.path().join("n16_cpu_g7").join("validation.json"))).unwrap();
+    assert_eq!(rec["scene"]["eos"]["gamma"], serde_json::json!(7.0));
+    assert!(!dir.path().join("n16").exists());
+}
+
 /// `validate droplet --refit`: the recorded 100-across history of the better-conditioned drop
 /// (docs/results), refitted through the command line with that case's overrides, gives the
 /// periods of the scipy refit (docs/results/droplet-conditioning-interface-refit-cpu.csv: -6.63%
