@@ -1115,7 +1115,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                 _ => String::new(),
             };
             // a variant the command line named keeps its name, alone too
-            if variants.len() > 1 || !a.variants.is_empty() {
+            if !a.variants.is_empty() {
                 suffix.push_str(&format!(" {vlabel}"));
             }
             for &b in &backends {
@@ -1142,9 +1142,10 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
             }
         }
     }
-    // a sole configuration is named by the backend it ran on (what `auto` resolved to), then
-    // what its label adds after the backend (a named variant)
-    let sole_label = |kind: String, label: &str| match label.split_once(' ') {
+    // a rung's configuration in the table: its label, but a sole configuration is named by the
+    // backend it ran on (what `auto` resolved to), then what its label adds (a named variant)
+    let rung_label = |kind: String, label: &str| match label.split_once(' ') {
+        _ if configs.len() > 1 => label.to_string(),
         Some((_, rest)) => format!("{kind} {rest}"),
         None => kind,
     };
@@ -1208,11 +1209,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                     wall: started.elapsed().as_secs_f64(),
                     steps: f.step as f64,
                     // as a record's backend kind: the backend `auto` ran on
-                    label: if configs.len() > 1 {
-                        tag.clone()
-                    } else {
-                        sole_label(format!("{:?}", c.backend.resolve()).to_lowercase(), tag)
-                    },
+                    label: rung_label(format!("{:?}", c.backend.resolve()).to_lowercase(), tag),
                     stopped: Some(why),
                 });
                 continue;
@@ -1226,7 +1223,7 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
                 rms_v: e["rms_v"].as_f64().unwrap_or(f64::NAN),
                 wall: rec["wall_seconds"].as_f64().unwrap_or(f64::NAN),
                 steps: rec["steps"].as_f64().unwrap_or(f64::NAN),
-                label: if configs.len() > 1 { tag.clone() } else { sole_label(kind, tag) },
+                label: rung_label(kind, tag),
                 stopped: None,
             });
         }
@@ -1314,18 +1311,15 @@ fn validate_cavity_ladder(a: &ValidateArgs) -> Result<()> {
 }
 
 /// The accuracy-against-speed chart of a ladder: error against wall time (log-log), one point
-/// series per configuration, and the Pareto front over all points (dashed).
+/// series per configuration, and the Pareto front over all points (dashed; the `sphgpu docs`
+/// charts mark it the same way).
 fn accuracy_speed_chart(path: &Path, case: &str, y_label: &str, groups: Vec<(String, Vec<(f64, f64)>)>) -> Result<()> {
     use crate::output::plots;
-    let pts: Vec<(f64, f64)> = groups.iter().flat_map(|g| g.1.iter().copied()).collect();
-    let mut front: Vec<(f64, f64)> =
-        crate::validate::analytic::pareto_front(&pts).into_iter().map(|i| pts[i]).collect();
-    front.sort_by(|x, y| x.0.total_cmp(&y.0));
     let mut series: Vec<plots::Series> = groups
         .into_iter()
         .map(|(label, points)| plots::Series { label, points, style: plots::Style::Points })
         .collect();
-    series.push(plots::Series { label: "Pareto front".into(), points: front, style: plots::Style::Dashed });
+    crate::validate::analytic::mark_pareto_front(&mut series);
     plots::line_chart(
         path,
         &plots::Chart {

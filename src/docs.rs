@@ -439,20 +439,7 @@ fn build_chart(spec: &ChartSpec, base: &Path) -> Result<(crate::output::plots::C
         bail!("the chart {} has no finite point in {}", spec.png, spec.files.join(" "));
     }
     if spec.pareto {
-        let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).collect();
-        let mut front: Vec<(f64, f64)> =
-            crate::validate::analytic::pareto_front(&all).into_iter().map(|i| all[i]).collect();
-        front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        front.dedup();
-        if let [only] = front[..] {
-            // one run dominates every other: a line of one point is not drawn, and a marker on
-            // top would hide that run's own, so the series holding it is named the front
-            if let Some(s) = series.iter_mut().find(|s| s.points.contains(&only)) {
-                s.label.push_str(" (the Pareto front)");
-            }
-        } else {
-            series.push(Series { label: "Pareto front".into(), points: front, style: Style::Dashed });
-        }
+        crate::validate::analytic::mark_pareto_front(&mut series);
     }
     let mut chart = Chart {
         title: spec.title.clone(),
@@ -575,6 +562,11 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
+    /// Each series of a chart as (label, points).
+    fn labelled_points(c: &crate::output::plots::Chart) -> Vec<(String, Vec<(f64, f64)>)> {
+        c.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect()
+    }
+
     #[test]
     fn charts_from_csv_with_groups_skip_stopped_rows_and_need_their_png() {
         let dir = std::env::temp_dir().join(format!("sphgpu-docs-chart-{}", std::process::id()));
@@ -599,8 +591,7 @@ mod tests {
         let spec =
             parse_chart_spec(head.trim().strip_prefix(OPEN_CHART).unwrap().strip_suffix("-->").unwrap()).unwrap();
         let (c, _) = build_chart(&spec, &dir).unwrap();
-        let got: Vec<(String, Vec<(f64, f64)>)> =
-            c.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect();
+        let got = labelled_points(&c);
         assert_eq!(
             got,
             vec![
@@ -640,8 +631,7 @@ mod tests {
         .unwrap();
         let spec = "t.csv | wall_s, mean(rms_u rms_v)=mean RMS | png=img/e.png; group=configuration; points; pareto";
         let (c, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
-        let got: Vec<(String, Vec<(f64, f64)>)> =
-            c.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect();
+        let got = labelled_points(&c);
         assert_eq!(
             got,
             vec![
@@ -687,8 +677,7 @@ mod tests {
         std::fs::write(dir.join("u.csv"), "wall_s,err,configuration\n1,0.1,gpu\n2,0.5,cpu\n3,0,cpu\n").unwrap();
         let spec = "u.csv | wall_s, err | png=img/h.png; group=configuration; points; pareto; log";
         let (c4, _) = build_chart(&parse_chart_spec(spec).unwrap(), &dir).unwrap();
-        let got: Vec<(String, Vec<(f64, f64)>)> =
-            c4.series.iter().map(|s| (s.label.clone(), s.points.clone())).collect();
+        let got = labelled_points(&c4);
         assert_eq!(
             got,
             [("gpu (the Pareto front)".to_string(), vec![(1.0, 0.1)]), ("cpu".to_string(), vec![(2.0, 0.5)])]

@@ -31,7 +31,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// The error of a failed write, naming the file, the OS's reason and, where the cause is known,
 /// the fix: a full disk or an exhausted quota, a read-only or forbidden folder.
-pub fn write_error(path: &Path, e: &std::io::Error) -> anyhow::Error {
+fn write_error(path: &Path, e: &std::io::Error) -> anyhow::Error {
     use std::io::ErrorKind as K;
     let hint = match e.kind() {
         K::StorageFull | K::QuotaExceeded => {

@@ -32,6 +32,10 @@ static FONT_OK: AtomicBool = AtomicBool::new(false);
 
 /// Size of a single [`line_chart`] image in pixels.
 const LINE_CHART_SIZE: (u32, u32) = (900, 650);
+/// Space around a chart's plot area, px: the margin, the wider right margin, the x-axis labels.
+const MARGIN: u32 = 15;
+const MARGIN_RIGHT: u32 = 25;
+const X_LABEL_AREA: u32 = 60;
 /// Size of one panel of [`panels`] in pixels.
 const PANEL_SIZE: (u32, u32) = (700, 600);
 
@@ -120,8 +124,11 @@ pub fn line_chart(path: &Path, chart: &Chart) -> Result<()> {
 /// labels' lengths and the number of labelled series at the line chart's font size.
 pub fn quiet_corner(chart: &Chart) -> Result<Legend> {
     let prep = prepare_chart(chart)?;
-    // the plot area of a 900 x 650 line chart, roughly: margins, tick labels and the caption off
-    let (plot_w, plot_h) = (775.0, 520.0);
+    // the plot area of a line chart: its size less the margins, the axis-label areas and (about)
+    // the caption; the legend's rows and characters at its font size, likewise estimated
+    let f = ChartFonts::LARGE;
+    let plot_w = f64::from(LINE_CHART_SIZE.0 - MARGIN - MARGIN_RIGHT - f.y_area);
+    let plot_h = f64::from(LINE_CHART_SIZE.1 - 2 * MARGIN - X_LABEL_AREA - (f.title + 14));
     let labels: Vec<&str> = chart.series.iter().map(|s| s.label.as_str()).filter(|l| !l.is_empty()).collect();
     let box_w = (labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64 * 9.0 + 60.0) / plot_w;
     let box_h = (labels.len() as f64 * 21.0 + 20.0) / plot_h;
@@ -695,7 +702,7 @@ where
     Y::CoordDescType: ValueFormatter<f64>,
 {
     let mut builder = ChartBuilder::on(area);
-    builder.margin(15).margin_right(25).x_label_area_size(60).y_label_area_size(fonts.y_area);
+    builder.margin(MARGIN).margin_right(MARGIN_RIGHT).x_label_area_size(X_LABEL_AREA).y_label_area_size(fonts.y_area);
     if !chart.title.is_empty() {
         builder.caption(&chart.title, (FONT, fonts.title));
     }

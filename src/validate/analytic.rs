@@ -211,6 +211,25 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
         .collect()
 }
 
+/// Marks the Pareto front over every point of `series` (an accuracy-against-speed chart: x the
+/// time, y the error): a dashed "Pareto front" series through the front's points in x order, or,
+/// when one point dominates all others (a line of one point is not drawn, and a marker on top
+/// would hide that run's own), " (the Pareto front)" on the label of the series holding it.
+pub fn mark_pareto_front(series: &mut Vec<crate::output::plots::Series>) {
+    use crate::output::plots::{Series, Style};
+    let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).collect();
+    let mut front: Vec<(f64, f64)> = pareto_front(&all).into_iter().map(|i| all[i]).collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    front.dedup();
+    if let [only] = front[..] {
+        if let Some(s) = series.iter_mut().find(|s| s.points.contains(&only)) {
+            s.label.push_str(" (the Pareto front)");
+        }
+    } else if !front.is_empty() {
+        series.push(Series { label: "Pareto front".into(), points: front, style: Style::Dashed });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
