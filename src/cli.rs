@@ -532,7 +532,11 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         (None, None) => Scene::default_cavity(),
     };
     check_checkpoint_every(a.checkpoint_every)?;
-    let scene = base.with_overrides(&a.input.overrides())?;
+    let sets = a.input.overrides();
+    let scene = base.with_overrides(&sets)?;
+    // a resumed run's checkpoint names the overrides that made its scene; this call's follow
+    let overrides: Vec<String> =
+        resume.as_ref().map_or(&[][..], |(_, m)| &m.overrides[..]).iter().chain(&sets).cloned().collect();
     let out = match (&a.resume, &a.out) {
         (Some(dir), None) => dir.clone(),
         (_, Some(o)) => o.clone(),
@@ -547,6 +551,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         checkpoint_every: a.checkpoint_every,
         resume,
         continue_with: None,
+        overrides,
     };
     solver::run(&scene, &opts)?;
     Ok(())
@@ -1342,6 +1347,7 @@ fn validation_run(a: &ValidateArgs, case: &str) -> Result<(PathBuf, RunOptions)>
         backend: backend_options(&a.common, false)?,
         quiet: a.quiet,
         verbose: false,
+        overrides: a.sets.clone(),
         ..Default::default()
     };
     Ok((out, opts))
@@ -1356,13 +1362,19 @@ fn write_record(
     sets: &[String],
 ) -> Result<()> {
     if let Some(m) = record.as_object_mut() {
-        // what ran: the --set overrides of this call (a ladder's variant and resolution among
-        // them) and the whole scene after them (a resumed run's scene is its checkpoint's)
+        // what ran: the --set overrides (a ladder's variant and resolution among them; a
+        // resumed run's: its checkpoint's, then this call's) and the whole scene after them (a
+        // resumed run's scene is its checkpoint's)
         m.insert("overrides".into(), serde_json::json!(sets));
         m.insert("scene".into(), serde_json::to_value(scene)?);
-        m.insert("wall_seconds".into(), serde_json::json!(s.wall_seconds));
+        // a resumed run's cost is the whole run's, from t = 0 (the accuracy-speed charts read
+        // these); this call's part is kept beside it
+        m.insert("wall_seconds".into(), serde_json::json!(s.total_wall_seconds));
         m.insert("particles".into(), serde_json::json!(s.particles));
-        m.insert("steps".into(), serde_json::json!(s.steps));
+        m.insert("steps".into(), serde_json::json!(s.total_steps));
+        if s.total_steps != s.steps {
+            m.insert("this_call".into(), serde_json::json!({"steps": s.steps, "wall_seconds": s.wall_seconds}));
+        }
         m.insert("t_end".into(), serde_json::json!(s.t_end));
         m.insert("backend".into(), serde_json::to_value(&s.backend)?);
     }
@@ -1456,6 +1468,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         }
         resumed_at = Some(c.t);
         scene = s;
+        opts.overrides = meta.overrides.iter().chain(&a.sets).cloned().collect();
         opts.resume = Some((c, meta));
     }
     opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));
@@ -1489,7 +1502,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
         "resumed_at": resumed_at,
     });
-    write_record(&out, record, &res.summary, &scene, &a.sets)?;
+    write_record(&out, record, &res.summary, &scene, &opts.overrides)?;
     println!("case            Re     N        RMS u    max u    RMS {w}    max {w}    bound   result");
     let pass = err.rms_u <= case.bound && err.rms_v <= case.bound;
     println!(

@@ -28,14 +28,22 @@ fn resumed_equals_uninterrupted(choice: BackendChoice, extra: &[&str], exact: bo
     let full = solver::run(&scene(0.4, extra), &opts(None)).unwrap().last.by_id();
     let tag: String = extra.concat().chars().filter(|c| c.is_ascii_alphanumeric()).collect();
     let dir = tmp(&format!("{choice:?}-{tag}"));
-    let first = RunOptions { checkpoint_every: 0.2, ..opts(Some(dir.clone())) };
-    solver::run(&scene(0.2, extra), &first).unwrap();
+    let first = RunOptions { checkpoint_every: 0.2, overrides: vec!["a=1".into()], ..opts(Some(dir.clone())) };
+    let r1 = solver::run(&scene(0.2, extra), &first).unwrap();
     let ck = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
     assert!((ck.0.t - 0.2).abs() < 1e-12 && ck.1.output_index == 2, "checkpoint at t = {}", ck.0.t);
+    // the checkpoint carries the run's overrides and its wall time so far
+    assert_eq!(ck.1.overrides, ["a=1"]);
+    assert!(ck.1.wall_s > 0.0 && ck.1.wall_s <= r1.summary.wall_seconds, "checkpoint wall_s {}", ck.1.wall_s);
+    let wall_before = ck.1.wall_s;
     let sc =
         Scene::from_toml(&ck.1.scene_toml, "checkpoint").unwrap().with_overrides(&["time.t_end=0.4".into()]).unwrap();
     let second = RunOptions { resume: Some(ck), ..opts(Some(dir.clone())) };
     let res = solver::run(&sc, &second).unwrap();
+    // the summary counts the whole run from t = 0 beside this call's part
+    let s = &res.summary;
+    assert_eq!(s.total_steps, r1.summary.steps + s.steps, "total steps");
+    assert!((s.total_wall_seconds - (wall_before + s.wall_seconds)).abs() < 1e-9, "total wall");
     let part = res.last.by_id();
     assert_eq!(part.step, full.step, "steps");
     assert_eq!(part.time, full.time);

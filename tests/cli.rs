@@ -277,10 +277,30 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert_eq!(ra["errors"], rb["errors"], "the resumed validation's errors are the uninterrupted one's");
     assert_eq!(ra["averaged_samples"], rb["averaged_samples"]);
     assert_eq!(rb["resumed_at"], serde_json::json!(1.0));
-    // the record says what ran: this call's overrides and the whole scene after them (the
-    // resumed run's scene is its checkpoint's, with this call's end time)
+    // the record says what ran: the overrides of both calls (the checkpoint's, then this
+    // call's) and the whole scene after them (the resumed run's scene is its checkpoint's, with
+    // this call's end time)
     let sets: Vec<&str> = rb["overrides"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    assert_eq!(sets, ["particles.resolution=16", "time.steady_tol=0", "time.t_end=3"]);
+    assert_eq!(
+        sets,
+        [
+            "particles.resolution=16",
+            "time.steady_tol=0",
+            "time.t_end=1",
+            "particles.resolution=16",
+            "time.steady_tol=0",
+            "time.t_end=3"
+        ]
+    );
+    // and what the whole run cost, from t = 0: the uninterrupted run's steps, with this call's
+    // share beside them
+    assert_eq!(rb["steps"], ra["steps"], "a resumed record counts the steps from t = 0");
+    assert!(ra.get("this_call").is_none(), "a run that did not resume has no this_call");
+    let part = &rb["this_call"];
+    let (n_all, n_part) = (rb["steps"].as_u64().unwrap(), part["steps"].as_u64().unwrap());
+    assert!(n_part > 0 && n_part < n_all, "this call's steps {n_part} of {n_all}");
+    let (w_all, w_part) = (rb["wall_seconds"].as_f64().unwrap(), part["wall_seconds"].as_f64().unwrap());
+    assert!(w_part > 0.0 && w_all > w_part, "this call's wall time {w_part} s of {w_all} s");
     assert_eq!(rb["scene"]["particles"]["resolution"], serde_json::json!(16));
     assert_eq!(rb["scene"]["time"]["t_end"], serde_json::json!(3.0));
     assert_eq!(ra["scene"], rb["scene"], "the resumed run's scene is the uninterrupted one's");

@@ -23,6 +23,15 @@ pub struct RunMeta {
     pub output_index: usize,
     /// VTU frames written so far (time, file name), for the .pvd.
     pub frames: Vec<(f64, String)>,
+    /// Wall-clock seconds the run took from t = 0 to this checkpoint, over every call that ran
+    /// part of it (0 in files of older builds: a resumed run then takes the last wall_s of its
+    /// diagnostics.csv).
+    #[serde(default)]
+    pub wall_s: f64,
+    /// The `--set` overrides of the calls that ran so far, in order (empty in files of older
+    /// builds; the scene above holds their effect either way).
+    #[serde(default)]
+    pub overrides: Vec<String>,
 }
 
 #[derive(Serialize, Deserialize)]

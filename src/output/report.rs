@@ -13,6 +13,10 @@ pub struct RunSummary {
     pub steps: u64,
     pub t_end: f64,
     pub wall_seconds: f64,
+    /// Steps and wall-clock seconds from t = 0 over every call of a resumed run (each part on
+    /// whatever machine ran it); equal to `steps` and `wall_seconds` for a run that did not resume.
+    pub total_steps: u64,
+    pub total_wall_seconds: f64,
     pub ms_per_step: f64,
     pub particle_steps_per_second: f64,
     pub memory_bytes: u64,

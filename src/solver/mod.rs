@@ -39,6 +39,9 @@ pub struct RunOptions {
     /// The command that continues this run from its checkpoint, named in the interrupt and
     /// failure messages; None = `sphgpu run --resume DIR`.
     pub continue_with: Option<String>,
+    /// The `--set` overrides that made the scene (a resumed run: its checkpoint's, then this
+    /// call's), kept in checkpoints so a resumed run's record names all of them.
+    pub overrides: Vec<String>,
 }
 
 /// Progress lines for a run whose stderr is not a terminal: one at the first output time that
@@ -262,7 +265,7 @@ pub fn run_observed(
                 .unwrap_or_default();
             let mut h: Vec<Diagnostics> = old.into_iter().filter(|d| d.t <= c.t + 1e-12).collect();
             if h.last().is_none_or(|d| d.step != c.step) {
-                let wall_s = h.last().map_or(0.0, |d| d.wall_s);
+                let wall_s = if meta.wall_s > 0.0 { meta.wall_s } else { h.last().map_or(0.0, |d| d.wall_s) };
                 h.push(Diagnostics { wall_s, ..be.diagnostics()? });
             }
             (meta.output_index, meta.frames.clone(), h)
@@ -282,14 +285,21 @@ pub fn run_observed(
             "sphgpu: the void and clump checks are off for this resumed run: its diagnostics.csv has no neighbour counts of t = 0 (written by an older sphgpu, or missing)"
         );
     }
-    let save_checkpoint = |be: &mut Box<dyn Backend>, k: usize, frames: &[(f64, String)]| -> Result<Option<PathBuf>> {
-        let Some(dir) = &opts.out_dir else { return Ok(None) };
-        let meta =
-            output::checkpoint::RunMeta { scene_toml: scene_toml.clone(), output_index: k, frames: frames.to_vec() };
-        let path = dir.join("checkpoint.bin");
-        output::checkpoint::write(&path, &be.checkpoint()?, &meta)?;
-        Ok(Some(path))
+    let meta_at = |k: usize, frames: &[(f64, String)], wall_s: f64| output::checkpoint::RunMeta {
+        scene_toml: scene_toml.clone(),
+        output_index: k,
+        frames: frames.to_vec(),
+        wall_s,
+        overrides: opts.overrides.clone(),
     };
+    let save_checkpoint =
+        |be: &mut Box<dyn Backend>, k: usize, frames: &[(f64, String)], wall_s: f64| -> Result<Option<PathBuf>> {
+            let Some(dir) = &opts.out_dir else { return Ok(None) };
+            let meta = meta_at(k, frames, wall_s);
+            let path = dir.join("checkpoint.bin");
+            output::checkpoint::write(&path, &be.checkpoint()?, &meta)?;
+            Ok(Some(path))
+        };
     let ck_every = if opts.checkpoint_every > 0.0 {
         ((opts.checkpoint_every / interval).round() as usize).max(1)
     } else {
@@ -311,11 +321,16 @@ pub fn run_observed(
         write_frame(&mut be, &mut frames, 0)?;
     }
     // the last state that passed the watchdog, kept so a failing run can leave a restart point
-    let mut last_good = if opts.out_dir.is_some() { Some((be.checkpoint()?, k0, frames.clone())) } else { None };
     let wall0 = Instant::now();
-    // the wall-clock column of diagnostics.csv goes on from a resumed run's last row
-    let wall_base = history.last().map_or(0.0, |d| d.wall_s);
+    // the wall-clock column of diagnostics.csv goes on from where a resumed run's checkpoint was
+    // written (older checkpoints: from the last row kept)
+    let wall_base = match &opts.resume {
+        Some((_, m)) if m.wall_s > 0.0 => m.wall_s,
+        _ => history.last().map_or(0.0, |d| d.wall_s),
+    };
     let wall_now = || wall_base + wall0.elapsed().as_secs_f64();
+    let mut last_good =
+        if opts.out_dir.is_some() { Some((be.checkpoint()?, k0, frames.clone(), wall_now())) } else { None };
     let steps0 = be.steps();
     // where this loop starts (a resumed run's checkpoint time), for the progress line's eta
     let t_start = history.last().unwrap().t;
@@ -346,13 +361,8 @@ pub fn run_observed(
                     // the failing state, for inspection; not part of the .pvd series
                     vtk::write_vtu(&dir.join("failed_state.vtu"), &snap)?;
                     saved = format!("; failing state in {}", dir.join("failed_state.vtu").display());
-                    if let Some((ck, kk, fr)) = &last_good {
-                        let meta = output::checkpoint::RunMeta {
-                            scene_toml: scene_toml.clone(),
-                            output_index: *kk,
-                            frames: fr.clone(),
-                        };
-                        output::checkpoint::write(&dir.join("checkpoint.bin"), ck, &meta)?;
+                    if let Some((ck, kk, fr, w)) = &last_good {
+                        output::checkpoint::write(&dir.join("checkpoint.bin"), ck, &meta_at(*kk, fr, *w))?;
                         saved.push_str(&format!(
                             "; the last good state (t = {:.6} s) is in {}: change the scene with --set and continue with `{}`",
                             ck.t,
@@ -388,7 +398,7 @@ pub fn run_observed(
             }
             // the state between outputs is a valid restart point: resume redoes output k
             let at = be.time();
-            let msg = match save_checkpoint(&mut be, k - 1, &frames)? {
+            let msg = match save_checkpoint(&mut be, k - 1, &frames, wall_now())? {
                 Some(p) => format!(
                     "interrupted at t = {at:.6} s (step {}): checkpoint written to {}; continue with `{}`",
                     be.steps(),
@@ -413,10 +423,10 @@ pub fn run_observed(
             output::write_atomic(&dir.join("diagnostics.csv"), csv::diagnostics_table(&history).as_bytes())?;
         }
         if last_good.is_some() {
-            last_good = Some((be.checkpoint()?, k, frames.clone()));
+            last_good = Some((be.checkpoint()?, k, frames.clone(), wall_now()));
         }
         if (k - k0) % ck_every == 0 || (k == n_out && ck_every != usize::MAX) {
-            save_checkpoint(&mut be, k, &frames)?;
+            save_checkpoint(&mut be, k, &frames, wall_now())?;
         }
         if let Some(l) = &mut log {
             l.tick(t_start, d.t, t_end, d.step, wall0.elapsed().as_secs_f64(), be.steps() - steps0);
@@ -449,6 +459,8 @@ pub fn run_observed(
         steps,
         t_end: last_d.t,
         wall_seconds: wall,
+        total_steps: steps + opts.resume.as_ref().map_or(0, |(c, _)| c.step),
+        total_wall_seconds: wall_base + wall,
         ms_per_step: 1e3 * wall / steps.max(1) as f64,
         particle_steps_per_second: last_d.particles as f64 * steps as f64 / wall.max(1e-12),
         memory_bytes: be.memory_bytes(),
