@@ -139,3 +139,60 @@ pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
     };
     Ok((c, h.meta))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checkpoint of an older build (its header without the run's wall time, overrides and
+    /// sigma count) still reads, with those fields at their defaults.
+    #[test]
+    fn an_older_header_reads_with_defaults() {
+        let c = Checkpoint {
+            dim: 2,
+            t: 1.5,
+            step: 7,
+            dt_next: 1e-3,
+            dt_last: 1e-3,
+            crossings: 0,
+            id: vec![0, 1],
+            pos: vec![0.1, 0.2, 0.3, 0.4],
+            vel: vec![0.0; 4],
+            acc: vec![0.0; 4],
+            phase: vec![],
+            shift: vec![],
+            sigma: vec![],
+            dsig: vec![],
+        };
+        let meta = RunMeta {
+            scene_toml: "name = \"x\"".into(),
+            output_index: 3,
+            wall_s: 12.5,
+            overrides: vec!["a=1".into()],
+            ..Default::default()
+        };
+        let dir = std::env::temp_dir().join(format!("sphgpu-ck-old-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("checkpoint.bin");
+        write(&path, &c, &meta).unwrap();
+        let (back, m) = read(&path).unwrap();
+        assert_eq!(m, meta);
+        assert_eq!(back.pos, c.pos);
+        // strip the newer header fields, as an older build wrote it
+        let bytes = std::fs::read(&path).unwrap();
+        let hl = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
+        let mut h: serde_json::Value = serde_json::from_slice(&bytes[20..20 + hl]).unwrap();
+        h["meta"].as_object_mut().unwrap().retain(|k, _| k != "wall_s" && k != "overrides");
+        h.as_object_mut().unwrap().remove("nsigma");
+        let hj = serde_json::to_vec(&h).unwrap();
+        let mut old = bytes[..12].to_vec();
+        old.extend_from_slice(&(hj.len() as u64).to_le_bytes());
+        old.extend_from_slice(&hj);
+        old.extend_from_slice(&bytes[20 + hl..]);
+        std::fs::write(&path, &old).unwrap();
+        let (back, m) = read(&path).unwrap();
+        assert_eq!((m.wall_s, m.overrides.len(), m.output_index), (0.0, 0, 3));
+        assert_eq!((back.t, back.step, back.pos.clone(), back.sigma.len()), (1.5, 7, c.pos.clone(), 0));
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
