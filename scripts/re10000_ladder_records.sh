@@ -15,6 +15,10 @@ for r in "$D"/n*_*; do
   b=$(basename "$r")             # n64_cpu_pb1, n128_cuda_pt100
   n=${b%%_*}; n=${n#n}; rest=${b#*_}; be=${rest%%_*}; label=${rest#*_}
   stem=docs/results/cavity-re10000-$n-$label-$be
+  # a record mended by hand carries a "note" (how); the run folder's own record would undo it
+  if [ -f "$stem.json" ] && grep -q '"note"' "$stem.json"; then
+    echo "skip $r: $stem.json has a note (mended by hand); remove it first to replace it"; continue
+  fi
   cp "$r/validation.json" "$stem.json"
   python3 - "$r/diagnostics.csv" "$stem-energy.csv" <<'PY'
 import csv, sys

@@ -1372,8 +1372,14 @@ fn write_record(
         m.insert("wall_seconds".into(), serde_json::json!(s.total_wall_seconds));
         m.insert("particles".into(), serde_json::json!(s.particles));
         m.insert("steps".into(), serde_json::json!(s.total_steps));
-        if s.total_steps != s.steps {
+        if s.total_steps != s.steps || s.total_wall_seconds != s.wall_seconds {
             m.insert("this_call".into(), serde_json::json!({"steps": s.steps, "wall_seconds": s.wall_seconds}));
+            if s.total_wall_seconds == s.wall_seconds {
+                m.insert(
+                    "wall_seconds_from".into(),
+                    serde_json::json!("this call only: the earlier calls' wall time was not recorded"),
+                );
+            }
         }
         m.insert("t_end".into(), serde_json::json!(s.t_end));
         m.insert("backend".into(), serde_json::to_value(&s.backend)?);

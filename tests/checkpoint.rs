@@ -134,6 +134,33 @@ fn cli_resume_and_ctrl_c() {
     let _ = std::fs::remove_dir_all(dir2);
 }
 
+/// A checkpoint of an older build holds no wall time (wall_s = 0): the resumed run's total then
+/// starts from the last wall_s of its diagnostics.csv at or before the checkpoint.
+#[test]
+fn an_older_checkpoint_takes_the_earlier_wall_time_from_diagnostics() {
+    let Some(b) = common::backend(BackendChoice::Cpu) else { return };
+    let dir = tmp("old-wall");
+    let opts = RunOptions { out_dir: Some(dir.clone()), backend: b, quiet: true, ..Default::default() };
+    solver::run(&scene(0.2, &[]), &RunOptions { checkpoint_every: 0.2, ..opts.clone() }).unwrap();
+    let mut ck = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    ck.1.wall_s = 0.0;
+    let csv = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    let (t_row, wall_row): (f64, f64) = (last[0].parse().unwrap(), last.last().unwrap().parse().unwrap());
+    assert!((t_row - 0.2).abs() < 1e-9 && wall_row > 2e-3, "last row t = {t_row}, wall_s = {wall_row}");
+    let sc =
+        Scene::from_toml(&ck.1.scene_toml, "checkpoint").unwrap().with_overrides(&["time.t_end=0.3".into()]).unwrap();
+    let res = solver::run(&sc, &RunOptions { resume: Some(ck), ..opts }).unwrap();
+    let s = &res.summary;
+    assert!(
+        (s.total_wall_seconds - (wall_row + s.wall_seconds)).abs() < 1e-3,
+        "total {} s, diagnostics' {wall_row} s + this call's {} s",
+        s.total_wall_seconds,
+        s.wall_seconds
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 #[test]
 fn device_memory_is_80_bytes_a_particle_plus_8_a_cell_in_2d() {
     // the sum behind the out-of-memory check (and the driver figure of docs/performance.md)

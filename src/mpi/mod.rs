@@ -502,6 +502,9 @@ impl Rank<'_> {
                 "steps": self.steps_run,
                 "t_end": last.t,
                 "wall_seconds": wall,
+                // as RunSummary's (an MPI run does not resume: the same as steps and wall_seconds)
+                "total_steps": self.steps_run,
+                "total_wall_seconds": wall,
                 "ms_per_step": 1e3 * wall / steps,
                 "particles_initial": d0.particles,
                 "particles_final": last.particles,

@@ -23,9 +23,10 @@ pub struct RunMeta {
     pub output_index: usize,
     /// VTU frames written so far (time, file name), for the .pvd.
     pub frames: Vec<(f64, String)>,
-    /// Wall-clock seconds the run took from t = 0 to this checkpoint, over every call that ran
-    /// part of it (0 in files of older builds: a resumed run then takes the last wall_s of its
-    /// diagnostics.csv).
+    /// Wall-clock seconds it took to reach this state from t = 0, summed over the calls that
+    /// led here (work a call did after the state it left, a watchdog-stopped call's after its
+    /// last good state, is not counted; nor are its steps). 0 in files of older builds: a
+    /// resumed run then takes the last wall_s of its diagnostics.csv.
     #[serde(default)]
     pub wall_s: f64,
     /// The `--set` overrides of the calls that ran so far, in order (empty in files of older

@@ -320,7 +320,6 @@ pub fn run_observed(
     if opts.resume.is_none() {
         write_frame(&mut be, &mut frames, 0)?;
     }
-    // the last state that passed the watchdog, kept so a failing run can leave a restart point
     let wall0 = Instant::now();
     // the wall-clock column of diagnostics.csv goes on from where a resumed run's checkpoint was
     // written (older checkpoints: from the last row kept)
@@ -328,7 +327,15 @@ pub fn run_observed(
         Some((_, m)) if m.wall_s > 0.0 => m.wall_s,
         _ => history.last().map_or(0.0, |d| d.wall_s),
     };
+    if let Some((c, _)) = &opts.resume {
+        if c.step > 0 && wall_base == 0.0 {
+            eprintln!(
+                "sphgpu: this resumed run's checkpoint (written by an older sphgpu) and diagnostics.csv hold no wall time of the earlier calls: the summary's total_wall_seconds counts this call only"
+            );
+        }
+    }
     let wall_now = || wall_base + wall0.elapsed().as_secs_f64();
+    // the last state that passed the watchdog, kept so a failing run can leave a restart point
     let mut last_good =
         if opts.out_dir.is_some() { Some((be.checkpoint()?, k0, frames.clone(), wall_now())) } else { None };
     let steps0 = be.steps();
@@ -432,7 +439,7 @@ pub fn run_observed(
             l.tick(t_start, d.t, t_end, d.step, wall0.elapsed().as_secs_f64(), be.steps() - steps0);
         }
         if let Some(b) = &bar {
-            let sps = d.step as f64 / wall0.elapsed().as_secs_f64().max(1e-9);
+            let sps = (be.steps() - steps0) as f64 / wall0.elapsed().as_secs_f64().max(1e-9);
             b.set_position((1000.0 * d.t / t_end) as u64);
             b.set_message(format!("{:.4}/{:.4} s, {:.0} steps/s", d.t, t_end, sps));
         }
