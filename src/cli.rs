@@ -535,8 +535,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     let sets = a.input.overrides();
     let scene = base.with_overrides(&sets)?;
     // a resumed run's checkpoint names the overrides that made its scene; this call's follow
-    let overrides: Vec<String> =
-        resume.as_ref().map_or(&[][..], |(_, m)| &m.overrides[..]).iter().chain(&sets).cloned().collect();
+    let overrides = resume.as_ref().map_or_else(|| sets.clone(), |(_, m)| m.overrides_then(&sets));
     let out = match (&a.resume, &a.out) {
         (Some(dir), None) => dir.clone(),
         (_, Some(o)) => o.clone(),
@@ -1474,7 +1473,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         }
         resumed_at = Some(c.t);
         scene = s;
-        opts.overrides = meta.overrides.iter().chain(&a.sets).cloned().collect();
+        opts.overrides = meta.overrides_then(&a.sets);
         opts.resume = Some((c, meta));
     }
     opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));

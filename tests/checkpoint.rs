@@ -144,9 +144,8 @@ fn an_older_checkpoint_takes_the_earlier_wall_time_from_diagnostics() {
     solver::run(&scene(0.2, &[]), &RunOptions { checkpoint_every: 0.2, ..opts.clone() }).unwrap();
     let mut ck = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
     ck.1.wall_s = 0.0;
-    let csv = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
-    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
-    let (t_row, wall_row): (f64, f64) = (last[0].parse().unwrap(), last.last().unwrap().parse().unwrap());
+    let rows = sphgpu::output::csv::parse_diagnostics(&std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap());
+    let (t_row, wall_row) = rows.last().map(|d| (d.t, d.wall_s)).unwrap();
     assert!((t_row - 0.2).abs() < 1e-9 && wall_row > 2e-3, "last row t = {t_row}, wall_s = {wall_row}");
     let sc =
         Scene::from_toml(&ck.1.scene_toml, "checkpoint").unwrap().with_overrides(&["time.t_end=0.3".into()]).unwrap();

@@ -35,6 +35,13 @@ pub struct RunMeta {
     pub overrides: Vec<String>,
 }
 
+impl RunMeta {
+    /// The overrides of the calls so far, then `sets` (a resuming call's).
+    pub fn overrides_then(&self, sets: &[String]) -> Vec<String> {
+        self.overrides.iter().chain(sets).cloned().collect()
+    }
+}
+
 #[derive(Serialize, Deserialize)]
 struct Header {
     meta: RunMeta,

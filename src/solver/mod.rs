@@ -253,7 +253,10 @@ pub fn run_observed(
     let continue_cmd = |dir: &std::path::Path| -> String {
         opts.continue_with.clone().unwrap_or_else(|| format!("sphgpu run --resume {}", dir.display()))
     };
-    let (k0, mut frames, mut history) = match &opts.resume {
+    // wall_base: the wall time it took to reach the start state, which the wall-clock column of
+    // diagnostics.csv and the summary's total go on from (a resumed run: its checkpoint's; older
+    // checkpoints hold none, so the last row kept stands in)
+    let (k0, mut frames, mut history, wall_base) = match &opts.resume {
         Some((c, meta)) => {
             be.restore(c)?;
             // keep the diagnostics rows written up to the checkpoint
@@ -264,13 +267,18 @@ pub fn run_observed(
                 .map(|t| csv::parse_diagnostics(&t))
                 .unwrap_or_default();
             let mut h: Vec<Diagnostics> = old.into_iter().filter(|d| d.t <= c.t + 1e-12).collect();
-            if h.last().is_none_or(|d| d.step != c.step) {
-                let wall_s = if meta.wall_s > 0.0 { meta.wall_s } else { h.last().map_or(0.0, |d| d.wall_s) };
-                h.push(Diagnostics { wall_s, ..be.diagnostics()? });
+            let wall_base = if meta.wall_s > 0.0 { meta.wall_s } else { h.last().map_or(0.0, |d| d.wall_s) };
+            if c.step > 0 && wall_base == 0.0 {
+                eprintln!(
+                    "sphgpu: this resumed run's checkpoint (written by an older sphgpu) and diagnostics.csv hold no wall time of the earlier calls: the summary's total_wall_seconds counts this call only"
+                );
             }
-            (meta.output_index, meta.frames.clone(), h)
+            if h.last().is_none_or(|d| d.step != c.step) {
+                h.push(Diagnostics { wall_s: wall_base, ..be.diagnostics()? });
+            }
+            (meta.output_index, meta.frames.clone(), h, wall_base)
         }
-        None => (0, Vec::new(), vec![be.diagnostics()?]),
+        None => (0, Vec::new(), vec![be.diagnostics()?], 0.0),
     };
     if opts.resume.is_none() {
         observe(history.last().unwrap(), be.as_mut())?;
@@ -321,19 +329,6 @@ pub fn run_observed(
         write_frame(&mut be, &mut frames, 0)?;
     }
     let wall0 = Instant::now();
-    // the wall-clock column of diagnostics.csv goes on from where a resumed run's checkpoint was
-    // written (older checkpoints: from the last row kept)
-    let wall_base = match &opts.resume {
-        Some((_, m)) if m.wall_s > 0.0 => m.wall_s,
-        _ => history.last().map_or(0.0, |d| d.wall_s),
-    };
-    if let Some((c, _)) = &opts.resume {
-        if c.step > 0 && wall_base == 0.0 {
-            eprintln!(
-                "sphgpu: this resumed run's checkpoint (written by an older sphgpu) and diagnostics.csv hold no wall time of the earlier calls: the summary's total_wall_seconds counts this call only"
-            );
-        }
-    }
     let wall_now = || wall_base + wall0.elapsed().as_secs_f64();
     // the last state that passed the watchdog, kept so a failing run can leave a restart point
     let mut last_good =
@@ -466,7 +461,8 @@ pub fn run_observed(
         steps,
         t_end: last_d.t,
         wall_seconds: wall,
-        total_steps: steps + opts.resume.as_ref().map_or(0, |(c, _)| c.step),
+        // restore() set the step counter to the checkpoint's
+        total_steps: be.steps(),
         total_wall_seconds: wall_base + wall,
         ms_per_step: 1e3 * wall / steps.max(1) as f64,
         particle_steps_per_second: last_d.particles as f64 * steps as f64 / wall.max(1e-12),
