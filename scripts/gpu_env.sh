@@ -31,14 +31,15 @@ k=max(1,len(d)//10)
 ms=lambda a,b: 1e3*sum(d[a:b])/max(1,sum(n[a:b]))
 print(sys.argv[2],'wall per output: first %.3f s, median %.3f s, last %.3f s; ms/step first tenth %.4f, last tenth %.4f, whole %.4f'%(st.mean(d[:k]),st.median(d),st.mean(d[-k:]),ms(0,k),ms(len(d)-k,len(d)),ms(0,len(d))))" "$1" "$2"; }
 # the paper's timing case (512^2, dt 2.5e-5, 400,000 steps) run as a validation, once per
-# argument "TAG:KEY=VALUE KEY=VALUE ..." (its --set overrides): the table and a run summary in
+# argument "TAG:KEY=VALUE KEY=VALUE ..." (its --set overrides; a word starting with -- such as
+# --fast-math is passed as it is): the table and a run summary in
 # the log, OUT/paper-case-TAG.json and OUT/paper-case-TAG-diagnostics.csv
 paper_case_variants() {
   local V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=512 --set time.dt=2.5e-5 --set time.steady_tol=0 --set output.vtk=false"
   local v tag sets kv
   for v in "$@"; do
     tag=${v%%:*}; sets=""
-    for kv in ${v#*:}; do sets="$sets --set $kv"; done
+    for kv in ${v#*:}; do case $kv in --*) sets="$sets $kv" ;; *) sets="$sets --set $kv" ;; esac; done
     say "== the paper's timing case as a validation: $tag ($sets)"
     rm -rf /tmp/pv
     $S validate $V $sets --out /tmp/pv 2>&1 | tail -3 | tee -a "$L"
