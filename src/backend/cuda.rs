@@ -348,7 +348,8 @@ struct Buffers {
     /// Particle-shifting displacement (shifting only).
     shift: Option<[CudaSlice<f32>; 3]>,
     /// Continuity density with shifting: the displacement the last drift applied, in the step's
-    /// new order (the reorder's copy), whose density change the force pass adds to the rate.
+    /// new order (the reorder's copy), whose density change the force pass adds to sigma as an
+    /// increment (not to the rate the next predictor reads).
     shift_applied: Option<[CudaSlice<f32>; 3]>,
     /// `density = "continuity"` only: sigma^n in the step's new order (the reorder's copy;
     /// `sigma` holds the state, sigma^{n+1} after the force pass) and d sigma/dt of the last
@@ -498,8 +499,9 @@ fn fname(base: &str, dim: usize) -> String {
 /// Experiment switch SPHGPU_BODY=full: the full bodies whatever the scene (docs/performance.md).
 pub fn body_kernels(p: &Params) -> (String, String) {
     let d = p.dim as usize;
-    // the continuity density is summed by the plain bodies only (the scene check keeps it to
-    // one phase without shifting), so the experiment switch does not apply to it
+    // the continuity density is summed by the plain and shifting bodies only (the scene check
+    // keeps it to one phase, so never with surface tension), so the experiment switch does not
+    // apply
     let full = p.density_form == 0 && std::env::var("SPHGPU_BODY").is_ok_and(|v| v == "full");
     let one_phase = !full && p.nphase <= 1 && p.st_coef <= 0.0;
     let body = match (one_phase, p.shifting()) {
@@ -1244,7 +1246,9 @@ impl Backend for Cuda {
                 }
                 .into());
             }
-            let est = ((t_target - st.t) / st.dt_raw).ceil().max(1.0);
+            // a remainder within LAND_TOL of a whole number of steps is landed by stretching
+            // the last one (clip_dt), so it needs no further (zero-length, full-cost) step
+            let est = ((t_target - st.t) / st.dt_raw - super::LAND_TOL).ceil().max(1.0);
             let est = if est.is_finite() { est as u64 } else { u64::MAX };
             let chunk = est.min(max_steps - taken).min(4096);
             self.run_steps(chunk)?;
