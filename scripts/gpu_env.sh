@@ -32,8 +32,9 @@ ms=lambda a,b: 1e3*sum(d[a:b])/max(1,sum(n[a:b]))
 print(sys.argv[2],'wall per output: first %.3f s, median %.3f s, last %.3f s; ms/step first tenth %.4f, last tenth %.4f, whole %.4f'%(st.mean(d[:k]),st.median(d),st.mean(d[-k:]),ms(0,k),ms(len(d)-k,len(d)),ms(0,len(d))))" "$1" "$2"; }
 # the paper's timing case (512^2, dt 2.5e-5, 400,000 steps) run as a validation, once per
 # argument "TAG:KEY=VALUE KEY=VALUE ..." (its --set overrides; a word starting with -- such as
-# --fast-math is passed as it is): the table and a run summary in
-# the log, OUT/paper-case-TAG.json and OUT/paper-case-TAG-diagnostics.csv
+# --fast-math is passed as it is): the table and a run summary in the log, and
+# paper-case-TAG.json and paper-case-TAG-diagnostics.csv in OUT/paper-cases.tgz (re-packed after
+# each variant, since at most 8 files come back from OUT)
 paper_case_variants() {
   local V="cavity-re100 --backend cuda --block-size 128 -q --set particles.resolution=512 --set time.dt=2.5e-5 --set time.steady_tol=0 --set output.vtk=false"
   local v tag sets kv
@@ -43,8 +44,10 @@ paper_case_variants() {
     say "== the paper's timing case as a validation: $tag ($sets)"
     rm -rf /tmp/pv
     $S validate $V $sets --out /tmp/pv 2>&1 | tail -3 | tee -a "$L"
-    cp /tmp/pv/validation.json "$OUT/paper-case-$tag.json" 2>/dev/null
-    cp /tmp/pv/diagnostics.csv "$OUT/paper-case-$tag-diagnostics.csv" 2>/dev/null
+    mkdir -p /tmp/paper-cases
+    cp /tmp/pv/validation.json "/tmp/paper-cases/paper-case-$tag.json" 2>/dev/null
+    cp /tmp/pv/diagnostics.csv "/tmp/paper-cases/paper-case-$tag-diagnostics.csv" 2>/dev/null
+    tar czf "$OUT/paper-cases.tgz" -C /tmp paper-cases
     summ /tmp/pv "validate $tag" 2>/dev/null | tee -a "$L"
     wall_split /tmp/pv/diagnostics.csv "$tag" 2>/dev/null | tee -a "$L"
   done

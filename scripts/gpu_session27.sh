@@ -11,9 +11,11 @@
 #  3. the whole paper case (512^2, dt 2.5e-5, 400,000 steps) as a validation with the continuity
 #     density and p_b 1 Pa (the 60 s candidate: it passes at 256^2 on the CPU), then the
 #     continuity density with shifting A = 6 (blew up after a sliver step before the fixes);
-#     the first one again with --fast-math (0.1216 ms/step timed in session 7: 49 s if it holds).
-# Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT: log-27.txt and r27.tgz (o27/ with
-# each whole run's record and diagnostics).
+#     the first one again with --fast-math (session 7 timed the continuity density, never
+#     re-summed and without p_b, at 0.1216 ms/step with it, 48.6 s; the re-summation added 4.6%
+#     in session 10, so about 51 s: an estimate).
+# Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT: log-27.txt and paper-cases.tgz
+# (each whole run's record and diagnostics, from paper_case_variants in gpu_env.sh).
 set -u -o pipefail
 LOG=log-27.txt . "$(dirname "$0")/gpu_env.sh"
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
@@ -31,10 +33,8 @@ for v in sum cont cont-pb1 sum cont; do
   esac
   summ /tmp/p "paper $v" | tee -a "$L"
 done
-# at most 8 files come back from $OUT: after each whole run its two files move into r27.tgz
-pack() { mkdir -p /tmp/o27; mv "$OUT"/paper-case-* /tmp/o27/ 2>/dev/null; tar czf "$OUT/r27.tgz" -C /tmp o27; }
-whole 100 'continuity-pb1:density="continuity" eos.background_pressure=1'; pack
-whole 100 'continuity-pb1-fm:density="continuity" eos.background_pressure=1 --fast-math'; pack
-whole 110 'continuity-shift6:density="continuity" particles.shifting=6'; pack
-whole 100 'continuity:density="continuity"'; pack
+whole 100 'continuity-pb1:density="continuity" eos.background_pressure=1'
+whole 100 'continuity-pb1-fm:density="continuity" eos.background_pressure=1 --fast-math'
+whole 110 'continuity-shift6:density="continuity" particles.shifting=6'
+whole 100 'continuity:density="continuity"'
 say "done"
