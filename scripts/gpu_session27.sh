@@ -11,9 +11,9 @@
 #  3. the whole paper case (512^2, dt 2.5e-5, 400,000 steps) as a validation with the continuity
 #     density and p_b 1 Pa (the 60 s candidate: it passes at 256^2 on the CPU), then the
 #     continuity density with shifting A = 6 (blew up after a sliver step before the fixes);
-#     the first one again with --fast-math (session 7 timed the continuity density, never
+#     the first one again with --fast-math (session 7, H100, timed the continuity density, never
 #     re-summed and without p_b, at 0.1216 ms/step with it, 48.6 s; the re-summation added 4.6%
-#     in session 10, so about 51 s: an estimate).
+#     in session 10, H200, so about 51 s: an estimate across two cards).
 # Binaries from scripts/gpu_stage.sh in .gpu/; output in $OUT: log-27.txt and paper-cases.tgz
 # (each whole run's record and diagnostics, from paper_case_variants in gpu_env.sh).
 set -u -o pipefail
