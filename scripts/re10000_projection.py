@@ -7,8 +7,11 @@ time, e(T) = e_inf + a exp(-T / tau):
   energy: E(T) = E_inf - b exp(-T / tau_E), least squares over T >= 60 L/U of the 170 L/U run;
   3-point: e_inf, a, tau through the three errors (exactly; the 60 L/U run used an older grid);
   2-point: tau = tau_E, through the 118 and 170 L/U errors.
-Prints a table and writes docs/results/cavity-re10000-projection.csv: each model's limit, its
-projection at 225 and 300 L/U, and the time at which it crosses the 0.04 bound (never: its limit is above the bound).
+Since session 22 also the two 512^2 runs with the transport-velocity pressure (p_t = 100 and
+1000 Pa, H100), recorded at 60 and 170 L/U: the 2-point model only, with their own tau_E.
+Prints a table and writes docs/results/cavity-re10000-projection.csv: for each run (pb1, pt100,
+pt1000), component and model the limit, the projection at 225 and 300 L/U, and the time at which
+it crosses the 0.04 bound (never: its limit is above the bound).
 Needs numpy and scipy. Run from the repository root: python3 scripts/re10000_projection.py
 """
 import csv
@@ -27,12 +30,20 @@ runs = [json.load(open(R + f)) for f in RUNS]
 T = [float(r["t_end"]) for r in runs]
 err = {c: [r["errors"]["rms_" + c] for r in runs] for c in "uv"}
 
-rows = list(csv.DictReader(open(R + "cavity-re10000-t170-cuda-energy.csv")))
-te = np.array([float(x["t"]) for x in rows])
-ee = np.array([float(x["kinetic_energy"]) for x in rows])
-m = te >= 60
-(e_inf, b, tau_e), _ = curve_fit(lambda t, ei, b, tau: ei - b * np.exp(-t / tau), te[m], ee[m], p0=(0.036, 0.02, 50))
-print(f"kinetic energy, 170 L/U run from 60 L/U: E_inf {e_inf:.4f}, tau_E {tau_e:.1f} L/U, E(170)/E_inf {ee[-1] / e_inf:.3f}")
+
+
+def energy_fit(name, label):
+    """E(T) = E_inf - b exp(-T / tau_E) over T >= 60 L/U of a 170 L/U run's energy history."""
+    rows = list(csv.DictReader(open(R + name)))
+    te = np.array([float(x["t"]) for x in rows])
+    ee = np.array([float(x["kinetic_energy"]) for x in rows])
+    m = te >= 60
+    (e_inf, b, tau_e), _ = curve_fit(lambda t, ei, b, tau: ei - b * np.exp(-t / tau), te[m], ee[m], p0=(0.036, 0.02, 50))
+    print(f"kinetic energy, {label} 170 L/U run from 60 L/U: E_inf {e_inf:.4f}, tau_E {tau_e:.1f} L/U, E(170)/E_inf {ee[-1] / e_inf:.3f}")
+    return tau_e
+
+
+tau_e = energy_fit("cavity-re10000-t170-cuda-energy.csv", "pb1")
 
 
 def crossing(einf, a, tau):
@@ -43,7 +54,7 @@ def crossing(einf, a, tau):
 
 
 out = []
-print(f"runs at T = {', '.join('%g' % t for t in T)} L/U")
+print(f"pb1: runs at T = {', '.join('%g' % t for t in T)} L/U")
 for c in "uv":
     e = err[c]
     ratio = (e[0] - e[1]) / (e[1] - e[2])
@@ -54,14 +65,26 @@ for c in "uv":
         a = (e[1] - e[2]) / (math.exp(-T[1] / tau) - math.exp(-T[2] / tau))
         einf = e[2] - a * math.exp(-T[2] / tau)
         at = lambda t: einf + a * math.exp(-t / tau)
-        row = dict(component=c, model=name, tau=tau, e_inf=einf, e_225=at(225), e_300=at(300), crosses_bound_at=crossing(einf, a, tau))
+        row = dict(run="pb1", component=c, model=name, tau=tau, e_inf=einf, e_225=at(225), e_300=at(300), crosses_bound_at=crossing(einf, a, tau))
         out.append(row)
         print(
-            f"RMS {c} {name:15s} tau {tau:5.1f} L/U  limit {einf:.4f}  at 225 L/U {at(225):.4f}  at 300 {at(300):.4f}  "
+            f"pb1 RMS {c} {name:15s} tau {tau:5.1f} L/U  limit {einf:.4f}  at 225 L/U {at(225):.4f}  at 300 {at(300):.4f}  "
             f"below {BOUND} from {row['crosses_bound_at']:.0f} L/U"
         )
+for label in ("pt100", "pt1000"):
+    pair = [json.load(open(R + f"cavity-re10000-512-{label}{t}-cuda.json")) for t in ("-t60", "")]
+    T2 = [float(r["t_end"]) for r in pair]
+    tau = energy_fit(f"cavity-re10000-512-{label}-cuda-energy.csv", label)
+    for c in "uv":
+        e = [r["errors"]["rms_" + c] for r in pair]
+        a = (e[0] - e[1]) / (math.exp(-T2[0] / tau) - math.exp(-T2[1] / tau))
+        einf = e[1] - a * math.exp(-T2[1] / tau)
+        at = lambda t: einf + a * math.exp(-t / tau)
+        row = dict(run=label, component=c, model="2-point, tau_E", tau=tau, e_inf=einf, e_225=at(225), e_300=at(300), crosses_bound_at=crossing(einf, a, tau))
+        out.append(row)
+        print(f"{label} RMS {c} 2-point, tau_E  tau {tau:5.1f} L/U  limit {einf:.4f}  at 225 L/U {at(225):.4f}  at 300 {at(300):.4f}  below {BOUND} from {row['crosses_bound_at']:.0f} L/U")
 with open(R + "cavity-re10000-projection.csv", "w", newline="") as fh:
     w = csv.writer(fh)
-    w.writerow(["component", "model", "tau", "e_inf", "e_225", "e_300", "crosses_bound_at"])
+    w.writerow(["run", "component", "model", "tau", "e_inf", "e_225", "e_300", "crosses_bound_at"])
     for r in out:
-        w.writerow([r["component"], r["model"], "%.1f" % r["tau"], "%.4f" % r["e_inf"], "%.4f" % r["e_225"], "%.4f" % r["e_300"], "%.0f" % r["crosses_bound_at"] if math.isfinite(r["crosses_bound_at"]) else "never"])
+        w.writerow([r["run"], r["component"], r["model"], "%.1f" % r["tau"], "%.4f" % r["e_inf"], "%.4f" % r["e_225"], "%.4f" % r["e_300"], "%.0f" % r["crosses_bound_at"] if math.isfinite(r["crosses_bound_at"]) else "never"])

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Session 22's plan for the next device calls (BUDGET s from the start, default 585): the Re 10000
+# cavity with the transport-velocity pressure run past 170 L/U, with a validation record at each
+# stop. At 512^2 and 100 Pa it measured 0.0434 / 0.0430 at 170 L/U (H100, session 22), still
+# spinning up (kinetic energy +1.3% over the last 10 L/U, tau_E = 113 L/U); the 2-point estimate of
+# scripts/re10000_projection.py puts RMS u under the 0.04 bound from about 188 L/U. This tests it.
+#   RES   particles across (default 512; 256 is a quarter of the cost, 0.68 s per L/U on an H100)
+#   PT    transport pressure in Pa (default 100)
+#   BACKEND cuda (default) or cpu, for a dry run off the GPU machine
+#   STOPS the times (L/U) at which the run stops, is compared with Ghia and resumes
+#         (default "170 200 225 250"; multiples of 5, the checkpoint interval)
+# The run folder, with its checkpoint, comes back as $OUT/re10k-long-RES-ptPT.tgz; unpack it into
+# .gpu/ (tar xzf ... -C .gpu) and the next call resumes where this one stopped, skipping the stops
+# already recorded. 512^2: about 2.9 s per L/U on an H100, so 0 to 170 L/U fits one call and the
+# rest a second one. Each stop's record comes back as $OUT/re10k-long-RES-ptPT-tT.json (at most 8
+# files come back from $OUT). Binaries from scripts/gpu_stage.sh in .gpu/.
+set -u -o pipefail
+LOG=log-31.txt . "$(dirname "$0")/gpu_env.sh"
+BUDGET=${BUDGET:-585}
+RES=${RES:-512}
+PT=${PT:-100}
+STOPS=${STOPS:-170 200 225 250}
+N=re10k-long-$RES-pt$PT
+D=/tmp/$N
+nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
+rm -rf "$D"
+if [ -f ".gpu/$N/checkpoint.bin" ]; then cp -r ".gpu/$N" "$D"; say "resuming $N from its checkpoint"; fi
+mkdir -p "$D/records"
+V="cavity-re10000 --backend ${BACKEND:-cuda} --block-size 128 -q --checkpoint-every 5 --out $D"
+P="--set eos.background_pressure=0 --set particles.transport_pressure=$PT --set particles.resolution=$RES --set output.vtk=false"
+for T in $STOPS; do
+  [ -f "$D/records/t$T.json" ] && { say "t = $T L/U already recorded"; continue; }
+  [ "$(left)" -lt 30 ] && { say "stop: $(left) s left"; break; }
+  say "== Re 10000, $RES^2, transport pressure $PT Pa, to $T L/U"
+  if [ -f "$D/checkpoint.bin" ]; then
+    timeout -s INT "$(left)" $S validate $V --resume --set time.t_end="$T" 2>&1 | tail -6 | tee -a "$L"
+  else
+    timeout -s INT "$(left)" $S validate $V $P --set time.t_end="$T" 2>&1 | tail -6 | tee -a "$L"
+  fi
+  if [ -f "$D/validation.json" ] && python3 -c "import json,sys; sys.exit(0 if abs(json.load(open('$D/validation.json'))['t_end'] - $T) < 1e-6 else 1)"; then
+    cp "$D/validation.json" "$D/records/t$T.json"
+    cp "$D/validation.json" "$OUT/$N-t$T.json"
+    summ "$D" "$N t=$T" | tee -a "$L"
+    wall_split "$D/diagnostics.csv" "$N t=$T" | tee -a "$L"
+  else
+    say "stopped before $T L/U (time out); the checkpoint is kept for the next call"
+    break
+  fi
+done
+rm -f "$D"/*.vtu "$D"/checkpoint.bin.part
+ls -la "$D" | tee -a "$L"
+tar czf "$OUT/$N.tgz" -C /tmp "$N"
+say "done"
