@@ -7,26 +7,29 @@
 #   RES   particles across (default 512; 256 is a quarter of the cost, 0.68 s per L/U on an H100)
 #   PT    transport pressure in Pa (default 100)
 #   BACKEND cuda (default) or cpu, for a dry run off the GPU machine
-#   STOPS the times (L/U) at which the run stops, is compared with Ghia and resumes
-#         (default "170 200 225 250"; multiples of 5, the checkpoint interval)
+#   STOPS the times (L/U) at which the run stops, writes its full record (profiles, field) and
+#         resumes (default "170 250"; multiples of 5, the checkpoint interval). Between them
+#         --error-every 5 writes the error against Ghia every 5 L/U (error_history.csv, .png),
+#         the curve that scripts/re10000_projection.py could only guess from two records.
 # The run folder, with its checkpoint, comes back as $OUT/re10k-long-RES-ptPT.tgz; unpack it into
 # .gpu/ (tar xzf ... -C .gpu) and the next call resumes where this one stopped, skipping the stops
 # already recorded. 512^2: about 2.9 s per L/U on an H100, so 0 to 170 L/U fits one call and the
 # rest a second one. Each stop's record comes back as $OUT/re10k-long-RES-ptPT-tT.json (at most 8
-# files come back from $OUT). Binaries from scripts/gpu_stage.sh in .gpu/.
+# files come back from $OUT; the error history is in the tgz). Binaries from scripts/gpu_stage.sh
+# in .gpu/.
 set -u -o pipefail
 LOG=log-31.txt . "$(dirname "$0")/gpu_env.sh"
 BUDGET=${BUDGET:-585}
 RES=${RES:-512}
 PT=${PT:-100}
-STOPS=${STOPS:-170 200 225 250}
+STOPS=${STOPS:-170 250}
 N=re10k-long-$RES-pt$PT
 D=/tmp/$N
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
 rm -rf "$D"
 if [ -f ".gpu/$N/checkpoint.bin" ]; then cp -r ".gpu/$N" "$D"; say "resuming $N from its checkpoint"; fi
 mkdir -p "$D/records"
-V="cavity-re10000 --backend ${BACKEND:-cuda} --block-size 128 -q --checkpoint-every 5 --out $D"
+V="cavity-re10000 --backend ${BACKEND:-cuda} --block-size 128 -q --checkpoint-every 5 --error-every 5 --out $D"
 P="--set eos.background_pressure=0 --set particles.transport_pressure=$PT --set particles.resolution=$RES --set output.vtk=false"
 for T in $STOPS; do
   [ -f "$D/records/t$T.json" ] && { say "t = $T L/U already recorded"; continue; }
@@ -41,6 +44,7 @@ for T in $STOPS; do
     cp "$D/validation.json" "$D/records/t$T.json"
     cp "$D/validation.json" "$OUT/$N-t$T.json"
     summ "$D" "$N t=$T" | tee -a "$L"
+    tail -3 "$D/error_history.csv" | tee -a "$L"
     wall_split "$D/diagnostics.csv" "$N t=$T" | tee -a "$L"
   else
     say "stopped before $T L/U (time out); the checkpoint is kept for the next call"

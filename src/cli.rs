@@ -219,6 +219,13 @@ pub struct ValidateArgs {
     /// times); Ctrl-C (SIGINT) always writes one.
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
     pub checkpoint_every: f64,
+    /// Cavity cases: compare with the reference every SECONDS of simulated time during the run
+    /// too (each row from the profiles averaged over the 1 s before it, as the final
+    /// comparison), into OUT/error_history.csv and error_history.png: how the error falls while
+    /// the flow spins up. At least 1 s and a multiple of output.interval; 0 = off. A resumed
+    /// validation keeps the rows up to its checkpoint and appends.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    pub error_every: f64,
     /// A single cavity case: continue the validation whose checkpoint is in the output folder
     /// (--out), with --set applied on top of its scene (e.g. a later time.t_end), and compare at
     /// its end.
@@ -1390,6 +1397,10 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     check_checkpoint_every(a.checkpoint_every)?;
     let cavity = CASES.iter().any(|c| c.name == a.case);
     let one_cavity = a.ladder.is_empty() && cavity;
+    if a.error_every != 0.0 && !cavity {
+        let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
+        bail!("--error-every applies to the cavity cases ({}), not to `{}`", names.join(", "), a.case);
+    }
     if (a.resume || a.checkpoint_every > 0.0) && !one_cavity {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!(
@@ -1477,8 +1488,23 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         opts.resume = Some((c, meta));
     }
     opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));
+    let history = if a.error_every != 0.0 {
+        cavity::ErrorHistory::check(a.error_every, scene.output_interval())?;
+        Some(cavity::ErrorHistory { every: a.error_every, path: out.join("error_history.csv"), resumed_at })
+    } else {
+        None
+    };
     on_interrupt_checkpoint();
-    let run = cavity::run_case_against(&scene, &opts, case.re, case.reference)?;
+    let run = cavity::run_case_against(&scene, &opts, case.re, case.reference, history.as_ref())?;
+    if history.is_some() && !run.history.is_empty() {
+        cavity::write_history_chart(
+            &out.join("error_history.png"),
+            &run.history,
+            scene.dim as usize,
+            case.re,
+            case.bound,
+        )?;
+    }
     let (err, res) = (&run.errors, &run.result);
     let label = format!("{} particles, mean of {} samples", res.summary.particles, run.average.samples);
     cavity::write_profiles(&out, &run.average, &label)?;
@@ -1506,6 +1532,11 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         "average_window": cavity::AVERAGE_WINDOW,
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
         "resumed_at": resumed_at,
+        "error_history": history.as_ref().map(|h| serde_json::json!({
+            "every": h.every,
+            "file": "error_history.csv",
+            "rows": run.history.len(),
+        })),
     });
     write_record(&out, record, &res.summary, &scene, &opts.overrides)?;
     println!("case            Re     N        RMS u    max u    RMS {w}    max {w}    bound   result");
@@ -1524,6 +1555,14 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     );
     for e in &err.excluded {
         println!("  left out: {e}");
+    }
+    if let Some(h) = &history {
+        println!(
+            "  error history: {} rows, every {} s, in {} and error_history.png",
+            run.history.len(),
+            h.every,
+            h.path.display()
+        );
     }
     if !pass {
         bail!("{}: RMS error above the bound {} (u {:.4}, {w} {:.4})", case.name, case.bound, err.rms_u, err.rms_v);

@@ -29,7 +29,7 @@ per_backend!(re100_periodic_cube_matches_ghia_and_2d, |opts: sphgpu::backend::Ba
         .unwrap()
         .with_overrides(&["particles.resolution=12".into(), "time.t_end=8".into()])
         .unwrap();
-    let run = cavity::run_case_against(&scene, &run_opts(&opts), 100, Reference::Ghia1982).unwrap();
+    let run = cavity::run_case_against(&scene, &run_opts(&opts), 100, Reference::Ghia1982, None).unwrap();
     let e = &run.errors;
     assert_eq!(run.average.samples, 11);
     assert_eq!((e.stations_u, e.stations_v), (15, 15));

@@ -309,6 +309,66 @@ fn validate_resume_repeats_the_uninterrupted_run() {
     assert_eq!(diagnostics(&a), diagnostics(&b), "diagnostics bit for bit");
 }
 
+/// `validate --error-every`: the rows at each interval, the last one the final comparison's
+/// errors to the printed digits (same window, same samples); a resume keeps the rows up to its
+/// checkpoint, redoes the rest (the row whose window holds the restored state has one sample
+/// fewer, since that state is not observed; the later rows are the uninterrupted run's); and the
+/// intervals it cannot take are refused with the fix.
+#[test]
+fn validate_error_history_tracks_the_error_and_survives_a_resume() {
+    let tmp = TempDir::new("error-history");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let with = |extra: &[&str], out: &Path| -> Output {
+        let mut args: Vec<String> =
+            ["validate", "cavity-re100", "--backend", "cpu", "-q", "--set", "particles.resolution=16"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+        args.extend(["--set".into(), "time.steady_tol=0".into(), "--out".into(), out.display().to_string()]);
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        sphgpu(&refs)
+    };
+    let rows = |d: &Path| -> Vec<Vec<f64>> {
+        let text = read(&d.join("error_history.csv"));
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,step,rms_u,max_u,rms_v,max_v,samples,kinetic_energy"));
+        lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect()).collect()
+    };
+    let o = with(&["--set", "time.t_end=4", "--error-every", "1"], &a);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("error history: 4 rows, every 1 s"), "{o:?}");
+    let ra = rows(&a);
+    assert_eq!(ra.iter().map(|r| r[0]).collect::<Vec<_>>(), [1.0, 2.0, 3.0, 4.0]);
+    assert!(ra.iter().all(|r| r[6] == 11.0), "11 outputs in each 1 s window: {ra:?}");
+    // the error falls while the flow spins up, and the kinetic energy grows
+    assert!(ra.windows(2).all(|w| w[1][2] < w[0][2] && w[1][4] < w[0][4] && w[1][7] > w[0][7]), "{ra:?}");
+    let rec: serde_json::Value = serde_json::from_str(&read(&a.join("validation.json"))).unwrap();
+    let last = &ra[3];
+    for (k, col) in [("rms_u", 2), ("max_u", 3), ("rms_v", 4), ("max_v", 5)] {
+        let e = rec["errors"][k].as_f64().unwrap();
+        assert!((last[col] - e).abs() <= 1e-6 * e, "{k}: last row {} against the final comparison's {e}", last[col]);
+    }
+    assert_eq!(rec["error_history"]["rows"], serde_json::json!(4));
+    assert!(a.join("error_history.png").exists());
+    // a resume at t = 2 keeps the rows to 2 (the first call's, written before it stopped)
+    with(&["--set", "time.t_end=2", "--error-every", "1", "--checkpoint-every", "1"], &b);
+    assert_eq!(rows(&b), ra[..2].to_vec(), "the first call's rows are the uninterrupted run's");
+    with(&["--resume", "--set", "time.t_end=4", "--error-every", "1"], &b);
+    let rb = rows(&b);
+    assert_eq!(rb.len(), 4);
+    assert_eq!(rb[..2], ra[..2], "the rows before the checkpoint are kept");
+    assert_eq!(rb[2][6], 10.0, "the window after the checkpoint misses the restored state");
+    assert_eq!(rb[3], ra[3], "a window wholly after the checkpoint is the uninterrupted run's");
+    // intervals it cannot take
+    for (every, msg) in [("0.5", "at least the averaging window"), ("1.05", "not a whole number of output intervals")] {
+        let o = with(&["--set", "time.t_end=2", "--error-every", every], &tmp.path().join("c"));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(msg), "--error-every {every}: {err}");
+    }
+    let o = sphgpu(&["validate", "poiseuille", "--error-every", "1"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--error-every applies to the cavity cases"));
+}
+
 /// `sphgpu validate cavity-re100 --backend cpu -q` with `args` into a fresh folder: the folder,
 /// the output, and the lines of its ladder.csv.
 fn cavity_ladder(tag: &str, args: &[&str]) -> (TempDir, Output, Vec<String>) {

@@ -128,6 +128,12 @@ pub fn vertical_axis(dim: usize) -> usize {
 /// units: in 2D u(y) at x = L/2 and v(x) at y = L/2; in 3D, in the mid-plane y = L/2, u(z) at
 /// x = L/2 and w(x) at z = L/2.
 pub fn profiles(p: &Params, s: &Snapshot, lid_speed: f64, coords: &[f64]) -> (Profile, Profile) {
+    (line(p, s, lid_speed, coords, true), line(p, s, lid_speed, coords, false))
+}
+
+/// One of the two lines of [`profiles`]: u on the vertical centre line (`vertical`), or the
+/// second component (v, or w in 3D) on the horizontal one.
+fn line(p: &Params, s: &Snapshot, lid_speed: f64, coords: &[f64], vertical: bool) -> Profile {
     let vert = vertical_axis(s.dim);
     let side = |k: usize| p.box_hi[k] as f64;
     let point = |x: f64, z: f64| {
@@ -139,14 +145,13 @@ pub fn profiles(p: &Params, s: &Snapshot, lid_speed: f64, coords: &[f64]) -> (Pr
         }
         q
     };
-    let pu: Vec<[f64; 3]> = coords.iter().map(|&c| point(0.5 * side(0), c * side(vert))).collect();
-    let pv: Vec<[f64; 3]> = coords.iter().map(|&c| point(c * side(0), 0.5 * side(vert))).collect();
-    let u = interp::velocity_at(p, s, &pu);
-    let v = interp::velocity_at(p, s, &pv);
-    (
-        coords.iter().zip(&u).map(|(&c, u)| (c, u[0] / lid_speed)).collect(),
-        coords.iter().zip(&v).map(|(&c, v)| (c, v[vert] / lid_speed)).collect(),
-    )
+    let (pts, comp): (Vec<[f64; 3]>, usize) = if vertical {
+        (coords.iter().map(|&c| point(0.5 * side(0), c * side(vert))).collect(), 0)
+    } else {
+        (coords.iter().map(|&c| point(c * side(0), 0.5 * side(vert))).collect(), vert)
+    };
+    let vel = interp::velocity_at(p, s, &pts);
+    coords.iter().zip(&vel).map(|(&c, u)| (c, u[comp] / lid_speed)).collect()
 }
 
 fn norms(reference: &[(f64, f64)], got: &[(f64, f64)]) -> (f64, f64, usize) {
@@ -227,19 +232,25 @@ impl ProfileAverage {
     }
 
     pub fn add(&mut self, p: &Params, s: &Snapshot, lid_speed: f64) {
-        let (u, _) = profiles(p, s, lid_speed, &self.stations_u);
-        let (_, v) = profiles(p, s, lid_speed, &self.stations_v);
         let (fu, fv) = profiles(p, s, lid_speed, &self.fine);
-        for (a, b) in self.sum_u.iter_mut().zip(&u) {
-            *a += b.1;
-        }
-        for (a, b) in self.sum_v.iter_mut().zip(&v) {
-            *a += b.1;
-        }
         for (a, b) in self.sum_fu.iter_mut().zip(&fu) {
             *a += b.1;
         }
         for (a, b) in self.sum_fv.iter_mut().zip(&fv) {
+            *a += b.1;
+        }
+        self.add_stations(p, s, lid_speed);
+    }
+
+    /// Adds a snapshot to the means at the reference's stations only, not to the fine line's
+    /// ([`Self::fine`] then leaves it out): what [`Self::errors`] needs, at a fraction of the cost.
+    pub fn add_stations(&mut self, p: &Params, s: &Snapshot, lid_speed: f64) {
+        let u = line(p, s, lid_speed, &self.stations_u, true);
+        let v = line(p, s, lid_speed, &self.stations_v, false);
+        for (a, b) in self.sum_u.iter_mut().zip(&u) {
+            *a += b.1;
+        }
+        for (a, b) in self.sum_v.iter_mut().zip(&v) {
             *a += b.1;
         }
         self.samples += 1;
@@ -279,19 +290,136 @@ pub struct CavityRun {
     pub average: ProfileAverage,
     pub result: crate::solver::RunResult,
     pub params: Params,
+    /// The error history's rows (`--error-every`), earlier calls' included; empty without one.
+    pub history: Vec<ErrorRow>,
+}
+
+/// The errors against the reference at regular times during a run (`sphgpu validate
+/// --error-every S`): at every multiple T of `every`, from the profiles averaged over the
+/// [`AVERAGE_WINDOW`] before T, as the validation's final comparison is. Written to `path` (CSV)
+/// after each row, so a run stopped early keeps its rows; a resumed run keeps the rows up to
+/// its checkpoint and appends.
+#[derive(Clone, Debug)]
+pub struct ErrorHistory {
+    /// Interval in simulated seconds: at least [`AVERAGE_WINDOW`] and a whole number of output
+    /// intervals ([`ErrorHistory::check`]).
+    pub every: f64,
+    pub path: std::path::PathBuf,
+    /// Resuming from a checkpoint at this time: the file's rows up to it are kept.
+    pub resumed_at: Option<f64>,
+}
+
+/// One row of an [`ErrorHistory`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ErrorRow {
+    pub t: f64,
+    pub step: u64,
+    pub rms_u: f64,
+    pub max_u: f64,
+    pub rms_v: f64,
+    pub max_v: f64,
+    /// Snapshots averaged (the outputs in the window; fewer right after a resume).
+    pub samples: usize,
+    pub kinetic_energy: f64,
+}
+
+const HISTORY_HEADER: &str = "t,step,rms_u,max_u,rms_v,max_v,samples,kinetic_energy";
+
+impl ErrorRow {
+    fn csv(&self) -> String {
+        format!(
+            "{:.6},{},{:.6e},{:.6e},{:.6e},{:.6e},{},{:.9e}",
+            self.t, self.step, self.rms_u, self.max_u, self.rms_v, self.max_v, self.samples, self.kinetic_energy
+        )
+    }
+}
+
+impl ErrorHistory {
+    /// Checks the interval against the scene's output interval (s): a clear error, naming the
+    /// fix, when the rows could not be taken as asked.
+    pub fn check(every: f64, output_interval: f64) -> Result<()> {
+        if !every.is_finite() || every < AVERAGE_WINDOW - 1e-9 {
+            bail!(
+                "--error-every {every}: give an interval of at least the averaging window, {AVERAGE_WINDOW} s of simulated time \
+                 (each row averages the profiles over the {AVERAGE_WINDOW} s before it), e.g. --error-every 10"
+            );
+        }
+        let k = every / output_interval;
+        if (k - k.round()).abs() > 1e-6 * k.max(1.0) {
+            let near = format!("{:.9}", k.round().max(1.0) * output_interval);
+            bail!(
+                "--error-every {every}: not a whole number of output intervals ({output_interval} s, output.interval): \
+                 give a multiple of it, e.g. --error-every {}",
+                near.trim_end_matches('0').trim_end_matches('.')
+            );
+        }
+        Ok(())
+    }
+
+    /// The rows of an existing history file up to `t` (inclusive), for a resumed run; none when
+    /// the file is absent. A file that is not such a history is an error, not overwritten.
+    pub fn read_until(path: &Path, t: f64) -> Result<Vec<ErrorRow>> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(anyhow!("reading {}: {e}", path.display())),
+        };
+        let mut lines = text.lines();
+        if lines.next().map(str::trim) != Some(HISTORY_HEADER) {
+            bail!(
+                "{} is not an error history of this version (its first line is not `{HISTORY_HEADER}`): move it away or give another --out",
+                path.display()
+            );
+        }
+        let mut rows = Vec::new();
+        for (i, l) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            let f: Vec<&str> = l.split(',').collect();
+            let bad = || anyhow!("{} line {}: not a row of `{HISTORY_HEADER}`: `{l}`", path.display(), i + 2);
+            if f.len() != 8 {
+                return Err(bad());
+            }
+            let num = |k: usize| f[k].trim().parse::<f64>().map_err(|_| bad());
+            let row = ErrorRow {
+                t: num(0)?,
+                step: f[1].trim().parse().map_err(|_| bad())?,
+                rms_u: num(2)?,
+                max_u: num(3)?,
+                rms_v: num(4)?,
+                max_v: num(5)?,
+                samples: f[6].trim().parse().map_err(|_| bad())?,
+                kinetic_energy: num(7)?,
+            };
+            if row.t <= t + 1e-9 {
+                rows.push(row);
+            }
+        }
+        Ok(rows)
+    }
+
+    fn write(&self, rows: &[ErrorRow]) -> Result<()> {
+        let mut text = String::from(HISTORY_HEADER);
+        text.push('\n');
+        for r in rows {
+            text.push_str(&r.csv());
+            text.push('\n');
+        }
+        output::write_atomic(&self.path, text.as_bytes())
+    }
 }
 
 /// Run a cavity scene and compare the profiles averaged over the last [`AVERAGE_WINDOW`] with Ghia.
 pub fn run_case(scene: &crate::scene::Scene, opts: &crate::solver::RunOptions, re: u32) -> Result<CavityRun> {
-    run_case_against(scene, opts, re, Reference::Ghia1982)
+    run_case_against(scene, opts, re, Reference::Ghia1982, None)
 }
 
-/// [`run_case`] against a given reference table (the scene's dimension picks the lines).
+/// [`run_case`] against a given reference table (the scene's dimension picks the lines), with
+/// an optional error history.
 pub fn run_case_against(
     scene: &crate::scene::Scene,
     opts: &crate::solver::RunOptions,
     re: u32,
     reference: Reference,
+    history: Option<&ErrorHistory>,
 ) -> Result<CavityRun> {
     let set = crate::setup::particles(scene)?;
     let params = crate::setup::params(scene, set.len())?;
@@ -303,9 +431,60 @@ pub fn run_case_against(
     let early_stop = scene.time.steady_tol > 0.0;
     let keep = (AVERAGE_WINDOW / scene.output_interval()).ceil().min(1e6) as usize + 2;
     let mut recent: std::collections::VecDeque<(f64, crate::backend::Snapshot)> = Default::default();
+    let mut rows = match history {
+        Some(h) => match h.resumed_at {
+            Some(t) => ErrorHistory::read_until(&h.path, t)?,
+            None => Vec::new(),
+        },
+        None => Vec::new(),
+    };
+    // the file is (re)written at the first output, once the run has made its folder: a fresh
+    // run's starts empty, a resumed one's drops the rows past its checkpoint
+    let mut started = false;
+    let tol = 1e-6 * scene.output_interval();
+    let mut window = ProfileAverage::against(reference, re, scene.dim as usize)?;
     let result = crate::solver::run_observed(scene, opts, |d, be| {
-        if early_stop || d.t >= t0 - 1e-9 {
-            recent.push_back((d.t, be.snapshot()?));
+        if let (Some(h), false) = (history, started) {
+            h.write(&rows)?;
+            started = true;
+        }
+        let final_window = early_stop || d.t >= t0 - 1e-9;
+        // the next history time at or after this output (never t = 0)
+        let next = history.map(|h| ((d.t - tol) / h.every).ceil().max(1.0) * h.every);
+        let in_history = next.is_some_and(|tk| d.t >= tk - AVERAGE_WINDOW - tol);
+        if !final_window && !in_history {
+            return Ok(());
+        }
+        let snap = be.snapshot()?;
+        if let (Some(h), Some(tk)) = (history, next) {
+            if in_history {
+                window.add_stations(&params, &snap, lid);
+            }
+            if (d.t - tk).abs() <= tol {
+                // a void at a station makes the figures NaN here, not the run an error: the
+                // watchdog and the final comparison judge the run
+                let e = window.errors().ok();
+                let pick = |f: fn(&CavityErrors) -> f64| e.as_ref().map_or(f64::NAN, f);
+                rows.push(ErrorRow {
+                    t: d.t,
+                    step: d.step,
+                    rms_u: pick(|e| e.rms_u),
+                    max_u: pick(|e| e.max_u),
+                    rms_v: pick(|e| e.rms_v),
+                    max_v: pick(|e| e.max_v),
+                    samples: window.samples,
+                    kinetic_energy: d.kinetic_energy,
+                });
+                h.write(&rows)?;
+                window = ProfileAverage::against(reference, re, scene.dim as usize)?;
+                if d.t >= tk + h.every - AVERAGE_WINDOW - tol {
+                    // this output opens the next window too (every = the window)
+                    window.add_stations(&params, &snap, lid);
+                }
+            }
+        }
+        if final_window {
+            recent.push_back((d.t, snap));
             if recent.len() > keep {
                 recent.pop_front();
             }
@@ -321,7 +500,41 @@ pub fn run_case_against(
     if avg.samples == 0 {
         avg.add(&params, &result.last, lid);
     }
-    Ok(CavityRun { errors: avg.errors()?, average: avg, result, params })
+    Ok(CavityRun { errors: avg.errors()?, average: avg, result, params, history: rows })
+}
+
+/// Draws an error history (RMS and max of both profiles against time) as a PNG.
+pub fn write_history_chart(path: &Path, rows: &[ErrorRow], dim: usize, re: u32, bound: f64) -> Result<()> {
+    let c = if dim == 3 { "w" } else { "v" };
+    let series = |label: String, f: fn(&ErrorRow) -> f64, style| plots::Series {
+        label,
+        points: rows.iter().map(|r| (r.t, f(r))).collect(),
+        style,
+    };
+    let t_max = rows.iter().map(|r| r.t).fold(0.0f64, f64::max);
+    let mut chart = plots::Chart {
+        title: format!("cavity Re {re}: error against the reference during the run"),
+        x_label: "t (s = L/U)".into(),
+        y_label: "error / U".into(),
+        log_x: false,
+        log_y: true,
+        x_range: None,
+        y_range: None,
+        series: vec![
+            series("RMS u".into(), |r| r.rms_u, plots::Style::Line),
+            series(format!("RMS {c}"), |r| r.rms_v, plots::Style::Line),
+            series("max u".into(), |r| r.max_u, plots::Style::Dashed),
+            series(format!("max {c}"), |r| r.max_v, plots::Style::Dashed),
+            plots::Series {
+                label: format!("RMS bound {bound}"),
+                points: vec![(0.0, bound), (t_max, bound)],
+                style: plots::Style::Dashed,
+            },
+        ],
+        legend: plots::Legend::UpperRight,
+    };
+    chart.legend = plots::quiet_corner(&chart)?;
+    plots::line_chart(path, &chart)
 }
 
 /// Write the profile CSV (fine sampling) and the Figure-5 style PNG against Ghia's points.
@@ -394,4 +607,53 @@ pub fn write_field_map(dir: &Path, p: &Params, s: &Snapshot, lid_speed: f64, n: 
         .map(|k| (pts[k][0], pts[k][vert], v[k][0], v[k][vert]))
         .collect();
     plots::field_map(&dir.join("field.png"), title, n, n, [0.0, lx, 0.0, ly], &speed, "|u| / U", &arrows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An error history's rows survive the round trip through its file; a resume keeps the rows
+    /// up to its time; a file that is not a history is refused by name, not overwritten.
+    #[test]
+    fn error_history_file_round_trip_and_refusals() {
+        let dir = std::env::temp_dir().join(format!("sphgpu-error-history-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let h = ErrorHistory { every: 5.0, path: dir.join("error_history.csv"), resumed_at: None };
+        let row = |t: f64| ErrorRow {
+            t,
+            step: (t * 1000.0) as u64,
+            rms_u: 0.05 / t,
+            max_u: 0.1 / t,
+            rms_v: 0.04 / t,
+            max_v: f64::NAN,
+            samples: 11,
+            kinetic_energy: 0.03 * t,
+        };
+        let rows = [row(5.0), row(10.0), row(15.0)];
+        h.write(&rows).unwrap();
+        let back = ErrorHistory::read_until(&h.path, 10.0).unwrap();
+        assert_eq!(back.len(), 2, "rows up to the resume time only");
+        for (a, b) in back.iter().zip(&rows) {
+            assert_eq!((a.t, a.step, a.samples), (b.t, b.step, b.samples));
+            for (x, y) in
+                [(a.rms_u, b.rms_u), (a.max_u, b.max_u), (a.rms_v, b.rms_v), (a.kinetic_energy, b.kinetic_energy)]
+            {
+                assert!((x - y).abs() <= 1e-6 * y.abs(), "{x} against {y}");
+            }
+            assert!(a.max_v.is_nan(), "a NaN (a void at a station) stays NaN");
+        }
+        assert!(ErrorHistory::read_until(&dir.join("absent.csv"), 10.0).unwrap().is_empty());
+        std::fs::write(dir.join("other.csv"), "t,rms\n1,2\n").unwrap();
+        let e = ErrorHistory::read_until(&dir.join("other.csv"), 10.0).unwrap_err().to_string();
+        assert!(e.contains("is not an error history") && e.contains("other.csv"), "{e}");
+        std::fs::write(dir.join("cut.csv"), format!("{HISTORY_HEADER}\n5.0,5000,0.1\n")).unwrap();
+        let e = ErrorHistory::read_until(&dir.join("cut.csv"), 10.0).unwrap_err().to_string();
+        assert!(e.contains("line 2"), "{e}");
+        assert!(ErrorHistory::check(5.0, 0.1).is_ok());
+        assert!(ErrorHistory::check(0.5, 0.1).is_err());
+        assert!(ErrorHistory::check(f64::INFINITY, 0.1).is_err());
+        assert!(ErrorHistory::check(5.05, 0.1).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
