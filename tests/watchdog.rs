@@ -49,6 +49,18 @@ fn failure_message_names_mode_step_and_worst_particle_and_keeps_the_state() {
     );
     // a time-step failure names the time-step remedies, not shifting
     assert!(msg.ends_with("Lower time.dt or time.cfl, or raise eos.sound_speed"), "{msg}");
+    // a density failure's worst particle is the one whose deviation tripped it: its rho/rho0
+    // is 1 -+ the deviation the message gives
+    if f.mode == sphgpu::solver::watchdog::Mode::DensityDeviation {
+        let num = |after: &str, until: char| -> f64 {
+            let rest = &msg[msg.find(after).unwrap_or_else(|| panic!("`{after}` in {msg}")) + after.len()..];
+            rest[..rest.find(until).unwrap()].trim().parse().unwrap()
+        };
+        let dev = num("density deviates ", '%') / 100.0;
+        let ratio = num("at the worst particle rho/rho0 = ", ',');
+        assert!(((ratio - 1.0).abs() - dev).abs() < 2e-3, "rho/rho0 {ratio} against the deviation {dev}: {msg}");
+        assert!(msg.contains(if ratio < 1.0 { "rarefaction" } else { "compression" }), "{msg}");
+    }
     assert!(dir.join("failed_state.vtu").exists() && dir.join("diagnostics.csv").exists());
     // the last good state is a restart point, earlier than the failure
     assert!(msg.contains("the last good state"), "{msg}");

@@ -354,7 +354,19 @@ pub fn run_observed(
             let d = be.diagnostics()?;
             if let Some((mode, what)) = watchdog::check(&d, &last_check, speed_scale, &nb_limits, free_surface) {
                 let snap = be.snapshot()?;
-                let (id, pos) = watchdog::worst_particle(&snap, mode, &d);
+                let rho0: Vec<f32> = scene.phases.iter().map(|ph| ph.density as f32).collect();
+                let rho0 = &rho0[..];
+                let (id, pos) = watchdog::worst_particle(&snap, mode, &d, rho0, free_surface);
+                // a density failure says which way: compression, or the tension of a forming void
+                let what = match (mode, snap.id.iter().position(|&k| k == id)) {
+                    (watchdog::Mode::DensityDeviation, Some(k)) => {
+                        let r0 = rho0.get(snap.phase.get(k).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
+                        let ratio = snap.rho[k] / r0;
+                        let sense = if ratio < 1.0 { "rarefaction" } else { "compression" };
+                        format!("{what}; at the worst particle rho/rho0 = {ratio:.3}, {sense}")
+                    }
+                    _ => what,
+                };
                 let mut kept = history.clone();
                 kept.push(Diagnostics { wall_s: wall_now(), ..d });
                 let mut saved = String::new();

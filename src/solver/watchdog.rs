@@ -181,8 +181,16 @@ pub fn check(
     None
 }
 
-/// The particle most responsible for a failure: (id, position).
-pub fn worst_particle(s: &Snapshot, mode: Mode, diag: &Diagnostics) -> (u32, Vec<f32>) {
+/// The particle most responsible for a failure: (id, position). For a density failure that is
+/// the particle whose rho / rho0 (rho0 of its phase, `rho0[phase]`) deviates most from 1, as
+/// [`check`] judges it: either way, or by compression only in a free-surface scene.
+pub fn worst_particle(
+    s: &Snapshot,
+    mode: Mode,
+    diag: &Diagnostics,
+    rho0: &[f32],
+    free_surface: bool,
+) -> (u32, Vec<f32>) {
     let d = s.dim;
     match mode {
         Mode::Void => return (diag.neighbours_min.id, diag.neighbours_min.pos[..d].to_vec()),
@@ -196,7 +204,15 @@ pub fn worst_particle(s: &Snapshot, mode: Mode, diag: &Diagnostics) -> (u32, Vec
             return f64::INFINITY;
         }
         match mode {
-            Mode::DensityDeviation => s.rho[i] as f64,
+            Mode::DensityDeviation => {
+                let r0 = rho0.get(s.phase.get(i).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
+                let dev = s.rho[i] as f64 / r0 as f64 - 1.0;
+                if free_surface {
+                    dev
+                } else {
+                    dev.abs()
+                }
+            }
             _ => v.iter().map(|c| (*c as f64) * (*c as f64)).sum(),
         }
     };
@@ -270,7 +286,32 @@ mod tests {
         assert!(check(&diag(10, 50), &prev, 1.0, &free, true).is_none());
         assert!(check(&diag(0, 0), &prev, 1.0, &nb, false).is_none());
         let snap = Snapshot { dim: 2, ..Default::default() };
-        assert_eq!(worst_particle(&snap, Mode::Void, &diag(21, 50)), (7, vec![0.25, 0.5]));
-        assert_eq!(worst_particle(&snap, Mode::Clump, &diag(40, 73)), (9, vec![0.75, 0.5]));
+        assert_eq!(worst_particle(&snap, Mode::Void, &diag(21, 50), &[1.0], false), (7, vec![0.25, 0.5]));
+        assert_eq!(worst_particle(&snap, Mode::Clump, &diag(40, 73), &[1.0], false), (9, vec![0.75, 0.5]));
+    }
+
+    /// A density failure names the particle whose rho / rho0 of its own phase deviates most,
+    /// tension as well as compression (session 22: a void forming at the cavity's upstream lid
+    /// corner at rho/rho0 = 0.683 was reported at the densest particle, rho/rho0 = 1.08, in the
+    /// other corner); a free-surface scene is judged, and located, by compression only.
+    #[test]
+    fn a_density_failure_names_the_most_deviating_particle_of_its_own_phase() {
+        let snap = |rho: Vec<f32>, phase: Vec<u32>| Snapshot {
+            dim: 2,
+            id: vec![10, 11, 12, 13],
+            pos: vec![0.9, 0.9, 0.1, 0.9, 0.5, 0.5, 0.5, 0.1],
+            vel: vec![0.0; 8],
+            p: vec![0.0; 4],
+            rho,
+            phase,
+            ..Default::default()
+        };
+        let d = Diagnostics::default();
+        let one = snap(vec![1.08, 0.683, 1.0, 1.01], vec![0; 4]);
+        assert_eq!(worst_particle(&one, Mode::DensityDeviation, &d, &[1.0], false), (11, vec![0.1, 0.9]));
+        assert_eq!(worst_particle(&one, Mode::DensityDeviation, &d, &[1.0], true), (10, vec![0.9, 0.9]));
+        // two phases, rho0 1000 and 1: the light phase's 30% outweighs the heavy one's 1%
+        let two = snap(vec![1010.0, 1.3, 1000.0, 0.999], vec![0, 1, 0, 1]);
+        assert_eq!(worst_particle(&two, Mode::DensityDeviation, &d, &[1000.0, 1.0], false), (11, vec![0.1, 0.9]));
     }
 }
