@@ -48,7 +48,7 @@ with open("docs/results/cavity-re10000-ladder.csv", "w") as out:
     for n, label, be, f in rows:
         d = json.load(open(f))
         e = d["errors"]
-        out.write(f"{n},{label},{e['rms_u']:.5f},{e['rms_v']:.5f},{e['max_u']:.5f},{e['max_v']:.5f},"
+        out.write(f"{n},{label},{e['rms_u']:.8f},{e['rms_v']:.8f},{e['max_u']:.8f},{e['max_v']:.8f},"
                   f"{d['t_end']:g},{d['steps']},{d['wall_seconds']:.1f},\"{d['backend']['device']}\",{os.path.basename(f)}\n")
 print(open("docs/results/cavity-re10000-ladder.csv").read())
 PY
