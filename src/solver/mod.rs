@@ -358,14 +358,14 @@ pub fn run_observed(
                 let rho0 = &rho0[..];
                 let (id, pos) = watchdog::worst_particle(&snap, mode, &d, rho0, free_surface);
                 // a density failure says which way: compression, or the tension of a forming void
-                let what = match (mode, snap.id.iter().position(|&k| k == id)) {
+                let (what, rarefaction) = match (mode, snap.id.iter().position(|&k| k == id)) {
                     (watchdog::Mode::DensityDeviation, Some(k)) => {
                         let r0 = rho0.get(snap.phase.get(k).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
                         let ratio = snap.rho[k] / r0;
                         let sense = if ratio < 1.0 { "rarefaction" } else { "compression" };
-                        format!("{what}; at the worst particle rho/rho0 = {ratio:.3}, {sense}")
+                        (format!("{what}; at the worst particle rho/rho0 = {ratio:.3}, {sense}"), ratio < 1.0)
                     }
-                    _ => what,
+                    _ => (what, false),
                 };
                 let mut kept = history.clone();
                 kept.push(Diagnostics { wall_s: wall_now(), ..d });
@@ -395,7 +395,7 @@ pub fn run_observed(
                         d.step,
                         d.t,
                         mode.name(),
-                        mode.remedy()
+                        mode.remedy_for(rarefaction)
                     ),
                 }
                 .into());

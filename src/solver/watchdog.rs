@@ -51,6 +51,18 @@ impl Mode {
             }
         }
     }
+
+    /// [`Self::remedy`] knowing which way a density failure went: a particle far below rho0
+    /// is fluid in tension, a void opening (session 22: the cavity's upstream lid corner at
+    /// 512^2), which is the distribution's failure more than the step's.
+    pub fn remedy_for(&self, rarefaction: bool) -> &'static str {
+        match self {
+            Mode::DensityDeviation if rarefaction => {
+                "A rarefaction: the fluid is in tension and a void may be opening (the particle distribution failing, as under the cavity's upstream lid corner at 512^2): try particles.shifting = 6 (single phase, summation density) or eos.background_pressure of about rho U^2 (docs/stability.md); if the step is near its limit, lower time.dt or time.cfl"
+            }
+            _ => self.remedy(),
+        }
+    }
 }
 
 pub const MAX_DENSITY_DEVIATION: f64 = 0.2;
@@ -232,7 +244,12 @@ mod tests {
         }
         for m in [Mode::NonFinite, Mode::DensityDeviation, Mode::VelocityBlowUp] {
             assert!(m.remedy().contains("time.dt") && !m.remedy().contains("shifting"), "{:?}", m);
+            assert_eq!(m.remedy_for(false), m.remedy());
         }
+        // a density failure in tension is a void opening: the distribution's remedies first
+        let r = Mode::DensityDeviation.remedy_for(true);
+        assert!(r.starts_with("A rarefaction") && r.contains("particles.shifting = 6") && r.contains("time.dt"), "{r}");
+        assert_eq!(Mode::Void.remedy_for(true), Mode::Void.remedy());
     }
 
     fn diag(lo: u32, hi: u32) -> Diagnostics {
