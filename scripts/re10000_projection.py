@@ -54,35 +54,36 @@ def crossing(einf, a, tau):
 
 
 out = []
+
+
+def project(run, c, name, tau, t1, e1, t2, e2):
+    """e(T) = e_inf + a exp(-T/tau) through (t1, e1) and (t2, e2) at a given tau: a table row."""
+    a = (e1 - e2) / (math.exp(-t1 / tau) - math.exp(-t2 / tau))
+    einf = e2 - a * math.exp(-t2 / tau)
+    at = lambda t: einf + a * math.exp(-t / tau)
+    row = dict(run=run, component=c, model=name, tau=tau, e_inf=einf, e_225=at(225), e_300=at(300), crosses_bound_at=crossing(einf, a, tau))
+    out.append(row)
+    print(
+        f"{run} RMS {c} {name:15s} tau {tau:5.1f} L/U  limit {einf:.4f}  at 225 L/U {at(225):.4f}  at 300 {at(300):.4f}  "
+        f"below {BOUND} from {row['crosses_bound_at']:.0f} L/U"
+    )
+
+
 print(f"pb1: runs at T = {', '.join('%g' % t for t in T)} L/U")
 for c in "uv":
     e = err[c]
     ratio = (e[0] - e[1]) / (e[1] - e[2])
     f = lambda tau: (math.exp(-T[0] / tau) - math.exp(-T[1] / tau)) / (math.exp(-T[1] / tau) - math.exp(-T[2] / tau)) - ratio
     tau3 = brentq(f, 5.0, 1000.0)
-    models = [("3-point", tau3), ("2-point, tau_E", tau_e)]
-    for name, tau in models:
-        a = (e[1] - e[2]) / (math.exp(-T[1] / tau) - math.exp(-T[2] / tau))
-        einf = e[2] - a * math.exp(-T[2] / tau)
-        at = lambda t: einf + a * math.exp(-t / tau)
-        row = dict(run="pb1", component=c, model=name, tau=tau, e_inf=einf, e_225=at(225), e_300=at(300), crosses_bound_at=crossing(einf, a, tau))
-        out.append(row)
-        print(
-            f"pb1 RMS {c} {name:15s} tau {tau:5.1f} L/U  limit {einf:.4f}  at 225 L/U {at(225):.4f}  at 300 {at(300):.4f}  "
-            f"below {BOUND} from {row['crosses_bound_at']:.0f} L/U"
-        )
+    for name, tau in [("3-point", tau3), ("2-point, tau_E", tau_e)]:
+        project("pb1", c, name, tau, T[1], e[1], T[2], e[2])
 for label in ("pt100", "pt1000"):
     pair = [json.load(open(R + f"cavity-re10000-512-{label}{t}-cuda.json")) for t in ("-t60", "")]
     T2 = [float(r["t_end"]) for r in pair]
     tau = energy_fit(f"cavity-re10000-512-{label}-cuda-energy.csv", label)
     for c in "uv":
         e = [r["errors"]["rms_" + c] for r in pair]
-        a = (e[0] - e[1]) / (math.exp(-T2[0] / tau) - math.exp(-T2[1] / tau))
-        einf = e[1] - a * math.exp(-T2[1] / tau)
-        at = lambda t: einf + a * math.exp(-t / tau)
-        row = dict(run=label, component=c, model="2-point, tau_E", tau=tau, e_inf=einf, e_225=at(225), e_300=at(300), crosses_bound_at=crossing(einf, a, tau))
-        out.append(row)
-        print(f"{label} RMS {c} 2-point, tau_E  tau {tau:5.1f} L/U  limit {einf:.4f}  at 225 L/U {at(225):.4f}  at 300 {at(300):.4f}  below {BOUND} from {row['crosses_bound_at']:.0f} L/U")
+        project(label, c, "2-point, tau_E", tau, T2[0], e[0], T2[1], e[1])
 with open(R + "cavity-re10000-projection.csv", "w", newline="") as fh:
     w = csv.writer(fh)
     w.writerow(["run", "component", "model", "tau", "e_inf", "e_225", "e_300", "crosses_bound_at"])

@@ -355,13 +355,10 @@ pub fn run_observed(
             if let Some((mode, what)) = watchdog::check(&d, &last_check, speed_scale, &nb_limits, free_surface) {
                 let snap = be.snapshot()?;
                 let rho0: Vec<f32> = scene.phases.iter().map(|ph| ph.density as f32).collect();
-                let rho0 = &rho0[..];
-                let (id, pos) = watchdog::worst_particle(&snap, mode, &d, rho0, free_surface);
+                let (id, pos) = watchdog::worst_particle(&snap, mode, &d, &rho0, free_surface);
                 // a density failure says which way: compression, or the tension of a forming void
-                let (what, rarefaction) = match (mode, snap.id.iter().position(|&k| k == id)) {
-                    (watchdog::Mode::DensityDeviation, Some(k)) => {
-                        let r0 = rho0.get(snap.phase.get(k).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
-                        let ratio = snap.rho[k] / r0;
+                let (what, rarefaction) = match (mode, watchdog::rho_ratio_of(&snap, id, &rho0)) {
+                    (watchdog::Mode::DensityDeviation, Some(ratio)) => {
                         let sense = if ratio < 1.0 { "rarefaction" } else { "compression" };
                         (format!("{what}; at the worst particle rho/rho0 = {ratio:.3}, {sense}"), ratio < 1.0)
                     }

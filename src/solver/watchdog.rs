@@ -193,6 +193,17 @@ pub fn check(
     None
 }
 
+/// rho / rho0 of particle `i` of a snapshot, rho0 of its own phase (`rho0[phase]`).
+fn rho_ratio(s: &Snapshot, i: usize, rho0: &[f32]) -> f64 {
+    let r0 = rho0.get(s.phase.get(i).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
+    s.rho[i] as f64 / r0 as f64
+}
+
+/// rho / rho0 of the particle with this id (as [`worst_particle`] returns it), if present.
+pub fn rho_ratio_of(s: &Snapshot, id: u32, rho0: &[f32]) -> Option<f64> {
+    s.id.iter().position(|&k| k == id).map(|i| rho_ratio(s, i, rho0))
+}
+
 /// The particle most responsible for a failure: (id, position). For a density failure that is
 /// the particle whose rho / rho0 (rho0 of its phase, `rho0[phase]`) deviates most from 1, as
 /// [`check`] judges it: either way, or by compression only in a free-surface scene.
@@ -217,8 +228,7 @@ pub fn worst_particle(
         }
         match mode {
             Mode::DensityDeviation => {
-                let r0 = rho0.get(s.phase.get(i).copied().unwrap_or(0) as usize).copied().unwrap_or(1.0);
-                let dev = s.rho[i] as f64 / r0 as f64 - 1.0;
+                let dev = rho_ratio(s, i, rho0) - 1.0;
                 if free_surface {
                     dev
                 } else {

@@ -431,18 +431,17 @@ pub fn run_case_against(
     let early_stop = scene.time.steady_tol > 0.0;
     let keep = (AVERAGE_WINDOW / scene.output_interval()).ceil().min(1e6) as usize + 2;
     let mut recent: std::collections::VecDeque<(f64, crate::backend::Snapshot)> = Default::default();
-    let mut rows = match history {
-        Some(h) => match h.resumed_at {
-            Some(t) => ErrorHistory::read_until(&h.path, t)?,
-            None => Vec::new(),
-        },
+    let mut rows = match history.and_then(|h| h.resumed_at.map(|t| (h, t))) {
+        Some((h, t)) => ErrorHistory::read_until(&h.path, t)?,
         None => Vec::new(),
     };
     // the file is (re)written at the first output, once the run has made its folder: a fresh
     // run's starts empty, a resumed one's drops the rows past its checkpoint
     let mut started = false;
     let tol = 1e-6 * scene.output_interval();
-    let mut window = ProfileAverage::against(reference, re, scene.dim as usize)?;
+    // each history row's window starts from an empty average (the tables parsed once, in avg)
+    let empty = avg.clone();
+    let mut window = empty.clone();
     let result = crate::solver::run_observed(scene, opts, |d, be| {
         if let (Some(h), false) = (history, started) {
             h.write(&rows)?;
@@ -476,7 +475,7 @@ pub fn run_case_against(
                     kinetic_energy: d.kinetic_energy,
                 });
                 h.write(&rows)?;
-                window = ProfileAverage::against(reference, re, scene.dim as usize)?;
+                window = empty.clone();
                 if d.t >= tk + h.every - AVERAGE_WINDOW - tol {
                     // this output opens the next window too (every = the window)
                     window.add_stations(&params, &snap, lid);
