@@ -407,7 +407,7 @@ impl Rank<'_> {
                     d.t,
                     self.comm.size,
                     mode.name(),
-                    mode.remedy()
+                    mode.remedy_in(false, &watchdog::Remedies::of(&self.scene))
                 ),
             }
             .into());

@@ -392,7 +392,7 @@ pub fn run_observed(
                         d.step,
                         d.t,
                         mode.name(),
-                        mode.remedy_for(rarefaction)
+                        mode.remedy_in(rarefaction, &watchdog::Remedies::of(scene))
                     ),
                 }
                 .into());

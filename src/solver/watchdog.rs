@@ -37,30 +37,86 @@ impl Mode {
         }
     }
 
-    /// What to change, for the failure message. A time-step failure (the acoustic mode) wants a
-    /// smaller step or a stiffer fluid; voids, clumps and wall contacts come from the particle
-    /// distribution (negative pressure pulls particles together and onto their mirror images),
-    /// for which shifting is the remedy measured in docs/stability.md.
-    pub fn remedy(&self) -> &'static str {
+    /// What to change, for the failure message, when the run's settings are not known (the MPI
+    /// runner): [`Self::remedy_in`] with every remedy still off. A time-step failure (the
+    /// acoustic mode) wants a smaller step or a stiffer fluid; voids, clumps and wall contacts
+    /// come from the particle distribution (negative pressure pulls particles together and onto
+    /// their mirror images), for which shifting is the remedy measured in docs/stability.md.
+    pub fn remedy(&self) -> String {
+        self.remedy_in(false, &Remedies::default())
+    }
+
+    /// What to change, knowing which way a density failure went and which of the distribution's
+    /// remedies the run already had, so the message proposes only what is left. A particle far
+    /// below rho0 is fluid in tension, a void opening (session 22: the cavity's upstream lid
+    /// corner at 512^2), which is the distribution's failure more than the step's.
+    pub fn remedy_in(&self, rarefaction: bool, on: &Remedies) -> String {
+        const STEP: &str = "lower time.dt or time.cfl";
         match self {
+            Mode::DensityDeviation if rarefaction => format!(
+                "A rarefaction: the fluid is in tension and a void may be opening (the particle distribution failing, as under the cavity's upstream lid corner at 512^2): {}; if the step is near its limit, {STEP}",
+                on.distribution_remedies()
+            ),
             Mode::NonFinite | Mode::DensityDeviation | Mode::VelocityBlowUp => {
-                "Lower time.dt or time.cfl, or raise eos.sound_speed"
+                "Lower time.dt or time.cfl, or raise eos.sound_speed".to_string()
             }
             Mode::WallPenetration | Mode::Void | Mode::Clump => {
-                "The particle distribution broke, not the time step: try particles.shifting = 6 (single phase, summation density) or eos.background_pressure of about rho U^2 (docs/stability.md)"
+                format!("The particle distribution broke, not the time step: {}", on.distribution_remedies())
             }
         }
     }
+}
 
-    /// [`Self::remedy`] knowing which way a density failure went: a particle far below rho0
-    /// is fluid in tension, a void opening (session 22: the cavity's upstream lid corner at
-    /// 512^2), which is the distribution's failure more than the step's.
-    pub fn remedy_for(&self, rarefaction: bool) -> &'static str {
-        match self {
-            Mode::DensityDeviation if rarefaction => {
-                "A rarefaction: the fluid is in tension and a void may be opening (the particle distribution failing, as under the cavity's upstream lid corner at 512^2): try particles.shifting = 6 (single phase, summation density) or eos.background_pressure of about rho U^2 (docs/stability.md); if the step is near its limit, lower time.dt or time.cfl"
-            }
-            _ => self.remedy(),
+/// The particle-distribution remedies a run already has on (scene values), for
+/// [`Mode::remedy_in`]. The default is a run with none of them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Remedies {
+    /// particles.shifting (A, -).
+    pub shifting: f64,
+    /// particles.transport_pressure (Pa).
+    pub transport_pressure: f64,
+    /// eos.background_pressure (Pa).
+    pub background_pressure: f64,
+    /// More than one phase: shifting and the transport pressure are single-phase only.
+    pub multiphase: bool,
+}
+
+impl Remedies {
+    pub fn of(scene: &crate::scene::Scene) -> Self {
+        Remedies {
+            shifting: scene.particles.shifting,
+            transport_pressure: scene.particles.transport_pressure,
+            background_pressure: scene.eos.background_pressure,
+            multiphase: scene.phases.len() > 1,
+        }
+    }
+
+    /// The remedies not yet on, or, when all that apply are on, what is left.
+    fn distribution_remedies(&self) -> String {
+        let mut have = Vec::new();
+        if self.shifting > 0.0 {
+            have.push(format!("particles.shifting = {}", self.shifting));
+        }
+        if self.transport_pressure > 0.0 {
+            have.push(format!("particles.transport_pressure = {} Pa", self.transport_pressure));
+        }
+        if self.background_pressure > 0.0 {
+            have.push(format!("eos.background_pressure = {} Pa", self.background_pressure));
+        }
+        let mut try_ = Vec::new();
+        // shifting and the transport pressure move the particles the same way: one of them
+        if !self.multiphase && self.shifting <= 0.0 && self.transport_pressure <= 0.0 {
+            try_.push("particles.shifting = 6 or particles.transport_pressure of about rho0 c0^2 / 10 (single phase; one of the two)");
+        }
+        if self.background_pressure <= 0.0 {
+            try_.push("eos.background_pressure of about rho U^2");
+        }
+        let had =
+            if have.is_empty() { String::new() } else { format!("this run already has {}; ", have.join(" and ")) };
+        if try_.is_empty() {
+            format!("{had}refine particles.resolution (the flow may need a finer spacing than this), or raise the one already on (docs/stability.md)")
+        } else {
+            format!("{had}try {} (docs/stability.md)", try_.join(", or "))
         }
     }
 }
@@ -254,12 +310,33 @@ mod tests {
         }
         for m in [Mode::NonFinite, Mode::DensityDeviation, Mode::VelocityBlowUp] {
             assert!(m.remedy().contains("time.dt") && !m.remedy().contains("shifting"), "{:?}", m);
-            assert_eq!(m.remedy_for(false), m.remedy());
+            assert_eq!(m.remedy_in(false, &Remedies::default()), m.remedy());
         }
         // a density failure in tension is a void opening: the distribution's remedies first
-        let r = Mode::DensityDeviation.remedy_for(true);
+        let r = Mode::DensityDeviation.remedy_in(true, &Remedies::default());
         assert!(r.starts_with("A rarefaction") && r.contains("particles.shifting = 6") && r.contains("time.dt"), "{r}");
-        assert_eq!(Mode::Void.remedy_for(true), Mode::Void.remedy());
+        assert_eq!(Mode::Void.remedy_in(true, &Remedies::default()), Mode::Void.remedy());
+    }
+
+    #[test]
+    fn the_remedy_proposes_only_what_the_run_does_not_have() {
+        // session 23: continuity + shifting A = 6 failed in tension and was told to try A = 6
+        let shift6 = Remedies { shifting: 6.0, ..Remedies::default() };
+        let r = Mode::DensityDeviation.remedy_in(true, &shift6);
+        assert!(r.contains("already has particles.shifting = 6"), "{r}");
+        assert!(!r.contains("try particles.shifting") && !r.contains("transport_pressure of"), "{r}");
+        assert!(r.contains("eos.background_pressure of about rho U^2") && r.contains("time.dt"), "{r}");
+        // everything that applies is on: refine instead
+        let all = Remedies { transport_pressure: 100.0, background_pressure: 1.0, ..Remedies::default() };
+        let r = Mode::Void.remedy_in(false, &all);
+        assert!(r.contains("particles.transport_pressure = 100 Pa and eos.background_pressure = 1 Pa"), "{r}");
+        assert!(r.contains("refine particles.resolution") && !r.contains("try "), "{r}");
+        // two phases: no single-phase remedy is offered
+        let two = Remedies { multiphase: true, ..Remedies::default() };
+        let r = Mode::Clump.remedy_in(false, &two);
+        assert!(!r.contains("shifting") && r.contains("eos.background_pressure of about"), "{r}");
+        // a compression is still the step's
+        assert!(Mode::DensityDeviation.remedy_in(false, &shift6).starts_with("Lower time.dt"));
     }
 
     fn diag(lo: u32, hi: u32) -> Diagnostics {
