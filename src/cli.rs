@@ -1522,6 +1522,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         ),
     )?;
     let w = if scene.dim == 3 { "w" } else { "v" };
+    let trend = cavity::EnergyTrend::of(&res.history);
     let record = serde_json::json!({
         "case": case.name,
         "reference": case.reference.label(),
@@ -1532,6 +1533,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         "average_window": cavity::AVERAGE_WINDOW,
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
         "resumed_at": resumed_at,
+        "kinetic_energy": trend,
         "error_history": history.as_ref().map(|h| serde_json::json!({
             "every": h.every,
             "file": "error_history.csv",
@@ -1555,6 +1557,27 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     );
     for e in &err.excluded {
         println!("  left out: {e}");
+    }
+    if let Some(e) = &trend {
+        // a run with the test off (steady_tol = 0, the paper's fixed-length cases) is judged by
+        // the case files' tolerance
+        let tol = if scene.time.steady_tol > 0.0 { scene.time.steady_tol } else { 1e-5 };
+        let steady = if res.summary.steady_state_reached {
+            "steady: the steady-state test stopped the run".to_string()
+        } else if e.rate_per_s.abs() < tol {
+            format!("steady to within {tol:e} per s")
+        } else {
+            format!("not steady (above {tol:e} per s): the flow, and its error, still change with time")
+        };
+        println!(
+            "  kinetic energy {:.4e} {} at t = {:.1} s, {:+.2}% over the last {:.1} s ({:.1e} per s): {steady}",
+            e.final_value,
+            if scene.dim == 3 { "J" } else { "J/m" },
+            res.summary.t_end,
+            100.0 * e.relative_change,
+            e.over_s,
+            e.rate_per_s
+        );
     }
     if let Some(h) = &history {
         println!(

@@ -350,6 +350,17 @@ fn validate_error_history_tracks_the_error_and_survives_a_resume() {
     }
     assert_eq!(rec["error_history"]["rows"], serde_json::json!(4));
     assert!(a.join("error_history.png").exists());
+    // how steady the compared flow was: the energy's change over the last half of this short
+    // run (t = 2 to 4), the history's own energy column
+    let ke = &rec["kinetic_energy"];
+    let f = |k: &str| ke[k].as_f64().unwrap_or_else(|| panic!("kinetic_energy.{k} in {ke}"));
+    assert!((f("final_value") - last[7]).abs() <= 1e-9 * last[7], "{ke}");
+    assert_eq!(f("over_s"), 2.0, "{ke}");
+    let rel = last[7] / ra[1][7] - 1.0;
+    assert!(rel > 0.0 && (f("relative_change") - rel).abs() <= 1e-6 * rel, "{ke} against {rel}");
+    assert!((f("rate_per_s") - rel / 2.0).abs() <= 1e-6 * rel, "{ke}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("over the last 2.0 s"), "{o:?}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("not steady"), "{o:?}");
     // a resume at t = 2 keeps the rows to 2 (the first call's, written before it stopped)
     with(&["--set", "time.t_end=2", "--error-every", "1", "--checkpoint-every", "1"], &b);
     assert_eq!(rows(&b), ra[..2].to_vec(), "the first call's rows are the uninterrupted run's");
@@ -359,6 +370,13 @@ fn validate_error_history_tracks_the_error_and_survives_a_resume() {
     assert_eq!(rb[..2], ra[..2], "the rows before the checkpoint are kept");
     assert_eq!(rb[2][6], 10.0, "the window after the checkpoint misses the restored state");
     assert_eq!(rb[3], ra[3], "a window wholly after the checkpoint is the uninterrupted run's");
+    // the resumed record's energy trend reaches back into the first call's diagnostics (read
+    // back from diagnostics.csv, which keeps 10 significant digits)
+    let recb: serde_json::Value = serde_json::from_str(&read(&b.join("validation.json"))).unwrap();
+    for k in ["final_value", "over_s", "relative_change", "rate_per_s"] {
+        let (x, y) = (recb["kinetic_energy"][k].as_f64().unwrap(), rec["kinetic_energy"][k].as_f64().unwrap());
+        assert!((x - y).abs() <= 1e-8 * y.abs(), "kinetic_energy.{k}: resumed {x} against uninterrupted {y}");
+    }
     // intervals it cannot take
     for (every, msg) in [("0.5", "at least the averaging window"), ("1.05", "not a whole number of output intervals")] {
         let o = with(&["--set", "time.t_end=2", "--error-every", every], &tmp.path().join("c"));

@@ -294,6 +294,48 @@ pub struct CavityRun {
     pub history: Vec<ErrorRow>,
 }
 
+/// Simulated time over which [`EnergyTrend`] measures the kinetic energy's change (s; 10 L/U
+/// in the case files' units).
+pub const TREND_WINDOW: f64 = 10.0;
+
+/// How steady a cavity run ended: the kinetic energy at the end and its change over the last
+/// [`TREND_WINDOW`] (over the last half of a run shorter than twice that, so that a short run
+/// from rest is not measured against its zero start). The Re 10000 target asks for the
+/// steady state; this is the figure that says how far from it the compared flow was.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct EnergyTrend {
+    /// Kinetic energy at the last output (J per metre of depth in 2D, J in 3D).
+    pub final_value: f64,
+    /// Simulated seconds the change is measured over.
+    pub over_s: f64,
+    /// E(end) / E(end - over_s) - 1.
+    pub relative_change: f64,
+    /// relative_change / over_s (1/s), to set against the scene's `time.steady_tol`.
+    pub rate_per_s: f64,
+}
+
+impl EnergyTrend {
+    /// From a run's diagnostics (earlier calls' rows included after a resume); None for a run
+    /// with fewer than two outputs or no energy.
+    pub fn of(history: &[crate::backend::Diagnostics]) -> Option<Self> {
+        let last = history.last()?;
+        let from = last.t - TREND_WINDOW.min(0.5 * (last.t - history.first()?.t));
+        // the latest output at or before the window's start, else the first
+        let first = history.iter().rev().find(|d| d.t <= from + 1e-9).or(history.first())?;
+        let over = last.t - first.t;
+        if over <= 0.0 || first.kinetic_energy <= 0.0 {
+            return None;
+        }
+        let rel = last.kinetic_energy / first.kinetic_energy - 1.0;
+        Some(EnergyTrend {
+            final_value: last.kinetic_energy,
+            over_s: over,
+            relative_change: rel,
+            rate_per_s: rel / over,
+        })
+    }
+}
+
 /// The errors against the reference at regular times during a run (`sphgpu validate
 /// --error-every S`): at every multiple T of `every`, from the profiles averaged over the
 /// [`AVERAGE_WINDOW`] before T, as the validation's final comparison is. Written to `path` (CSV)
@@ -611,6 +653,30 @@ pub fn write_field_map(dir: &Path, p: &Params, s: &Snapshot, lid_speed: f64, n: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The energy trend of a long run is measured over the last 10 s from the output at or
+    /// before that time; a short run over its last half; a run from rest with one output, or
+    /// none, has none.
+    #[test]
+    fn energy_trend_over_the_last_ten_seconds_or_half_a_short_run() {
+        use crate::backend::Diagnostics;
+        let h = |s: &[(f64, f64)]| -> Vec<Diagnostics> {
+            s.iter().map(|&(t, e)| Diagnostics { t, kinetic_energy: e, ..Default::default() }).collect()
+        };
+        // 0 .. 400 s every 5 s, E = 1 - exp(-t/160): the 512^2 Re 10000 run's shape
+        let long: Vec<(f64, f64)> = (0..=80).map(|k| (5.0 * k as f64, 1.0 - (-5.0 * k as f64 / 160.0).exp())).collect();
+        let e = EnergyTrend::of(&h(&long)).unwrap();
+        let want = (1.0 - (-400.0f64 / 160.0).exp()) / (1.0 - (-390.0f64 / 160.0).exp()) - 1.0;
+        assert_eq!((e.over_s, e.final_value), (10.0, long[80].1));
+        assert!((e.relative_change - want).abs() < 1e-12 && (e.rate_per_s - want / 10.0).abs() < 1e-13, "{e:?}");
+        // 0 .. 4 s: over 2 to 4 s, not against the zero start
+        let short = [(0.0, 0.0), (1.0, 0.5), (2.0, 1.0), (3.0, 1.2), (4.0, 1.5)];
+        let e = EnergyTrend::of(&h(&short)).unwrap();
+        assert_eq!((e.over_s, e.relative_change), (2.0, 0.5));
+        assert_eq!(EnergyTrend::of(&h(&[(0.0, 0.0)])), None);
+        assert_eq!(EnergyTrend::of(&h(&[(0.0, 0.0), (1.0, 0.3)])), None, "measured from a zero energy");
+        assert_eq!(EnergyTrend::of(&[]), None);
+    }
 
     /// An error history's rows survive the round trip through its file; a resume keeps the rows
     /// up to its time; a file that is not a history is refused by name, not overwritten.
