@@ -17,6 +17,11 @@
 # rest a second one. Each stop's record comes back as $OUT/re10k-long-RES-ptPT-tT.json (at most 8
 # files come back from $OUT; the error history is in the tgz). Binaries from scripts/gpu_stage.sh
 # in .gpu/.
+# Session 23 (H200) ran it: 512^2 under the bound from 190 L/U, 0.0291 / 0.0260 at 250 and
+# 0.0164 / 0.0153 at 400 (docs/validation.md); its third call stopped at 420 L/U, with the
+# checkpoint in .gpu/re10k-long-512-pt100 (git-ignored). The steady-state test (1e-5 per s) is
+# estimated to fire near 880-950 L/U: STOPS="500 600 700 800 900" BUDGET=585, twice or more,
+# continues it.
 set -u -o pipefail
 LOG=log-31.txt . "$(dirname "$0")/gpu_env.sh"
 BUDGET=${BUDGET:-585}
@@ -46,6 +51,13 @@ for T in $STOPS; do
     summ "$D" "$N t=$T" | tee -a "$L"
     tail -3 "$D/error_history.csv" | tee -a "$L"
     wall_split "$D/diagnostics.csv" "$N t=$T" | tee -a "$L"
+  elif [ -f "$D/summary.json" ] && python3 -c "import json,sys; sys.exit(0 if json.load(open('$D/summary.json'))['steady_state_reached'] else 1)"; then
+    # the scene's steady-state test stopped the run before T: that is the record to keep
+    cp "$D/validation.json" "$D/records/steady.json"
+    cp "$D/validation.json" "$OUT/$N-steady.json"
+    summ "$D" "$N steady" | tee -a "$L"
+    say "steady state reached before $T L/U: $(python3 -c "import json; print(json.load(open('$D/summary.json'))['stop_reason'])")"
+    break
   else
     say "stopped before $T L/U (time out); the checkpoint is kept for the next call"
     break
