@@ -17,7 +17,8 @@ for n in 128 256; do
   [ "$(left)" -lt 30 ] && { say "skip $n: $(left) s left"; continue; }
   say "== Re 10000 ladder rung $n, to 170 L/U"
   timeout -s INT "$(( $(left) - 15 ))" $S validate cavity-re10000 --backend cuda --block-size 128 -q \
-    --ladder $n --variant "pb1:" --variant "pt100:eos.background_pressure=0;particles.transport_pressure=100" \
+    --ladder $n --variant "pb1:particles.transport_pressure=0;eos.background_pressure=1" \
+    --variant "pt100:eos.background_pressure=0;particles.transport_pressure=100" \
     --set time.t_end=170 --set output.vtk=false --out $D/n$n 2>&1 | tail -6 | tee -a "$L"
   for r in $D/n$n/n${n}_*; do summ "$r" "$(basename "$r")" 2>/dev/null | tee -a "$L"; done
   cat $D/n$n/ladder.csv 2>/dev/null | tee -a "$L"
