@@ -1565,9 +1565,9 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         let steady = if res.summary.steady_state_reached {
             "steady: the steady-state test stopped the run".to_string()
         } else if e.rate_per_s.abs() < tol {
-            format!("steady to within {tol:e} per s")
+            format!("changing by less than {tol:e} per s over this window")
         } else {
-            format!("not steady (above {tol:e} per s): the flow, and its error, still change with time")
+            format!("not steady (over {tol:e} per s), so the flow and its error still change with time")
         };
         println!(
             "  kinetic energy {:.4e} {} at t = {:.1} s, {:+.2}% over the last {:.1} s ({:.1e} per s): {steady}",

@@ -37,8 +37,8 @@ impl Mode {
         }
     }
 
-    /// What to change, for the failure message, when the run's settings are not known (the MPI
-    /// runner): [`Self::remedy_in`] with every remedy still off. A time-step failure (the
+    /// What to change, for the failure message, for a run with none of the distribution's
+    /// remedies on: [`Self::remedy_in`] with the default [`Remedies`]. A time-step failure (the
     /// acoustic mode) wants a smaller step or a stiffer fluid; voids, clumps and wall contacts
     /// come from the particle distribution (negative pressure pulls particles together and onto
     /// their mirror images), for which shifting is the remedy measured in docs/stability.md.
@@ -79,6 +79,9 @@ pub struct Remedies {
     pub background_pressure: f64,
     /// More than one phase: shifting and the transport pressure are single-phase only.
     pub multiphase: bool,
+    /// density = "continuity": its failures at the paper's cavity corners were all voids in
+    /// tension, which only the summation density (with shifting) ran through (docs/performance.md).
+    pub continuity: bool,
 }
 
 impl Remedies {
@@ -88,6 +91,7 @@ impl Remedies {
             transport_pressure: scene.particles.transport_pressure,
             background_pressure: scene.eos.background_pressure,
             multiphase: scene.phases.len() > 1,
+            continuity: scene.density == "continuity",
         }
     }
 
@@ -103,18 +107,29 @@ impl Remedies {
         if self.background_pressure > 0.0 {
             have.push(format!("eos.background_pressure = {} Pa", self.background_pressure));
         }
+        if self.continuity {
+            have.push("density = \"continuity\"".to_string());
+        }
         let mut try_ = Vec::new();
+        // measured first: every continuity-density failure at the cavity's corners (with a
+        // background pressure, shifting or a transport pressure) was a void in tension
+        if self.continuity {
+            try_.push("density = \"summation\" (with the continuity density every remedy below failed at the cavity's lid corners; docs/performance.md)");
+        }
         // shifting and the transport pressure move the particles the same way: one of them
         if !self.multiphase && self.shifting <= 0.0 && self.transport_pressure <= 0.0 {
-            try_.push("particles.shifting = 6 or particles.transport_pressure of about rho0 c0^2 / 10 (single phase; one of the two)");
+            try_.push("particles.shifting = 6 or particles.transport_pressure of about rho0 c0^2 (single phase; one of the two)");
         }
         if self.background_pressure <= 0.0 {
             try_.push("eos.background_pressure of about rho U^2");
         }
-        let had =
-            if have.is_empty() { String::new() } else { format!("this run already has {}; ", have.join(" and ")) };
+        let had = match have.len() {
+            0 => String::new(),
+            1 => format!("this run already has {}; ", have[0]),
+            n => format!("this run already has {} and {}; ", have[..n - 1].join(", "), have[n - 1]),
+        };
         if try_.is_empty() {
-            format!("{had}refine particles.resolution (the flow may need a finer spacing than this), or raise the one already on (docs/stability.md)")
+            format!("{had}refine particles.resolution (the flow may need a finer spacing than this), or raise what is already on (docs/stability.md)")
         } else {
             format!("{had}try {} (docs/stability.md)", try_.join(", or "))
         }
@@ -330,11 +345,17 @@ mod tests {
         let all = Remedies { transport_pressure: 100.0, background_pressure: 1.0, ..Remedies::default() };
         let r = Mode::Void.remedy_in(false, &all);
         assert!(r.contains("particles.transport_pressure = 100 Pa and eos.background_pressure = 1 Pa"), "{r}");
+        assert!(r.contains("raise what is already on"), "{r}");
         assert!(r.contains("refine particles.resolution") && !r.contains("try "), "{r}");
         // two phases: no single-phase remedy is offered
         let two = Remedies { multiphase: true, ..Remedies::default() };
         let r = Mode::Clump.remedy_in(false, &two);
         assert!(!r.contains("shifting") && r.contains("eos.background_pressure of about"), "{r}");
+        // the continuity density: the summation first, then what is not on yet
+        let cont = Remedies { continuity: true, shifting: 6.0, ..Remedies::default() };
+        let r = Mode::DensityDeviation.remedy_in(true, &cont);
+        assert!(r.contains("already has particles.shifting = 6 and density = \"continuity\""), "{r}");
+        assert!(r.contains("try density = \"summation\"") && r.contains("eos.background_pressure of about"), "{r}");
         // a compression is still the step's
         assert!(Mode::DensityDeviation.remedy_in(false, &shift6).starts_with("Lower time.dt"));
     }

@@ -321,9 +321,15 @@ impl EnergyTrend {
         let last = history.last()?;
         let from = last.t - TREND_WINDOW.min(0.5 * (last.t - history.first()?.t));
         // the latest output at or before the window's start, else the first
-        let first = history.iter().rev().find(|d| d.t <= from + 1e-9).or(history.first())?;
+        // from >= the first output's time, so this finds one
+        let first = history.iter().rev().find(|d| d.t <= from + 1e-9)?;
         let over = last.t - first.t;
-        if over <= 0.0 || first.kinetic_energy <= 0.0 {
+        // a zero start, or a non-finite energy (a failed state), has no trend
+        if !(over > 0.0
+            && first.kinetic_energy > 0.0
+            && first.kinetic_energy.is_finite()
+            && last.kinetic_energy.is_finite())
+        {
             return None;
         }
         let rel = last.kinetic_energy / first.kinetic_energy - 1.0;
@@ -676,6 +682,7 @@ mod tests {
         assert_eq!(EnergyTrend::of(&h(&[(0.0, 0.0)])), None);
         assert_eq!(EnergyTrend::of(&h(&[(0.0, 0.0), (1.0, 0.3)])), None, "measured from a zero energy");
         assert_eq!(EnergyTrend::of(&[]), None);
+        assert_eq!(EnergyTrend::of(&h(&[(0.0, 0.1), (1.0, 0.2), (2.0, f64::NAN)])), None, "a non-finite energy");
     }
 
     /// An error history's rows survive the round trip through its file; a resume keeps the rows
