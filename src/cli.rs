@@ -1699,6 +1699,24 @@ pub fn main() -> std::process::ExitCode {
 mod tests {
     use super::*;
 
+    /// Every shipped validation case parses, passes the scene checks, has the Reynolds number
+    /// its reference table is read at, and runs longer than the averaging window.
+    #[test]
+    fn every_validation_case_is_a_valid_scene_at_its_reynolds_number() {
+        for c in &CASES {
+            let s = crate::scene::Scene::from_toml(c.scene, c.name).unwrap_or_else(|e| panic!("{}: {e:#}", c.name));
+            s.validate().unwrap_or_else(|e| panic!("{}: {e:#}", c.name));
+            let re = s.reynolds();
+            assert!((re - c.re as f64).abs() <= 1e-9 * c.re as f64, "{}: Re {re} against the table's {}", c.name, c.re);
+            assert!(s.time.t_end > cavity::AVERAGE_WINDOW, "{}: t_end {}", c.name, s.time.t_end);
+            c.reference.tables(c.re).unwrap_or_else(|e| panic!("{}: {e:#}", c.name));
+        }
+        // the Re 10000 case ships the setting that passed its bound (docs/validation.md)
+        let s = crate::scene::Scene::from_toml(CASES[2].scene, CASES[2].name).unwrap();
+        assert_eq!(CASES[2].name, "cavity-re10000");
+        assert_eq!((s.particles.transport_pressure, s.eos.background_pressure, s.time.t_end), (100.0, 0.0, 250.0));
+    }
+
     #[test]
     fn a_case_folder_lands_under_the_names_the_docs_tables_read() {
         let root = std::env::temp_dir().join(format!("sphgpu-record-{}", std::process::id()));
