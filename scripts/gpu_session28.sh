@@ -11,7 +11,8 @@
 #  3. the issue's own case with the curvature at the interface at 160 and 240 across;
 #  4. the Re 100 cavity ladder 64 / 128 / 256 with the continuity density and shifting A = 6 (the
 #     shift's change as an increment; the CPU's 256^2 rung stopped at 5.5 L/U for session time).
-# Binaries from scripts/gpu_stage.sh in .gpu/; output: $OUT/log-28.txt and, re-packed after each
+# ONLY_320=1 runs the 320-across rung alone (the one session 22 did not reach; about 100 s, an estimate
+# scaled from 240 across, 35.7 s on an H100). Binaries from scripts/gpu_stage.sh in .gpu/; output: $OUT/log-28.txt and, re-packed after each
 # run (at most 8 files come back from $OUT), $OUT/r28.tgz holding o28/ with the CSVs.
 set -u -o pipefail
 LOG=log-28.txt . "$(dirname "$0")/gpu_env.sh"
@@ -41,24 +42,25 @@ import csv,sys
 for r in csv.DictReader(open(sys.argv[1])):
     print(sys.argv[2],'sigma',r['sigma'],'T_sph %.4f'%float(r['period_sph']),'vs visc %+.2f%%'%(100*float(r['rel_error_viscous'])),'spread %.2f%%'%(100*float(r.get('window_spread','nan'))),'relaxing %+.2f%%'%(100*float(r.get('rel_error_viscous_relaxing','nan'))),'spread %.2f%%'%(100*float(r.get('window_spread_relaxing','nan'))),'decay/visc %.2f'%(float(r['decay_rate'])/float(r['decay_rate_viscous'])),'gas in',r['gas_inside'],'out',r['drop_outside'],'wall %.1f s'%float(r['wall_s']))" /tmp/d/droplet_sweep.csv "$tag" 2>/dev/null | tee -a "$L"
 }
-for n in 80 120 160 200 240; do
+[ -n "${ONLY_320:-}" ] && { RUNGS=""; SIGMAS=""; OWN=""; } || { RUNGS="80 120 160 200 240"; SIGMAS="0.25 0.5 2 4"; OWN="160 240"; }
+for n in $RUNGS; do
   case $n in 80|120|160) need=30 ;; *) need=70 ;; esac
   # shellcheck disable=SC2046
   drop "conditioning-interface-$n" $need $n 1 $(conditioned 1) "${IF[@]}"
 done
-for sg in 0.25 0.5 2 4; do
+for sg in $SIGMAS; do
   # shellcheck disable=SC2046
   drop "conditioning-interface-160-sigma$sg" 40 160 $sg $(conditioned $sg) "${IF[@]}"
 done
-for n in 160 240; do
+for n in $OWN; do
   drop "interface-$n" 70 $n 1 "${IF[@]}"
 done
-if [ "$(left)" -ge 60 ]; then
+if [ -z "${ONLY_320:-}" ] && [ "$(left)" -ge 60 ]; then
   say "== Re 100 ladder, continuity density + shifting A = 6"
   timeout -s INT "$(( $(left) - 5 ))" $S validate cavity-re100 --backend cuda --block-size 128 -q --ladder 64,128,256 --set 'density="continuity"' --set particles.shifting=6 --out /tmp/l2 2>&1 | tail -8 | tee -a "$L"
   cp /tmp/l2/ladder.csv "$R/cavity-re100-continuity-shifting-increment-cuda.csv" 2>/dev/null; pack
 else
-  say "skip Re 100 ladder: $(left) s left"
+  say "skip Re 100 ladder (ONLY_320, or $(left) s left)"
 fi
 # shellcheck disable=SC2046
 drop "conditioning-interface-320" 150 320 1 $(conditioned 1) "${IF[@]}"
