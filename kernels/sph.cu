@@ -446,8 +446,9 @@ __device__ void forces(const Params& P, const float* const* x, const float* cons
 // Six bodies per dimension, chosen by the host from the scene: forces_* (everything),
 // forces_box_* (no periodic axis), forces_plain_* (one phase, no CSF, no shifting),
 // forces_plain_box_* (both), and forces_shift_* / forces_shift_box_* (one phase, no CSF, with
-// shifting). Registers on sm_90 (ptxas, unbounded) 2D / 3D: 85 / 92; box 75 / 84;
-// plain 71 / 84; plain box 60 / 70: the unused branches cost registers even when never taken.
+// shifting). Registers on sm_90 (ptxas 13.0.88, every cap lifted to 255) 2D / 3D: 86 / 92; box
+// 76 / 84; plain 72 / 86; plain box 60 / 72; shift 80 / 93; shift box 67 / 83: the unused
+// branches cost registers even when never taken.
 // The plain box bodies made the paper case 0.2149 ms/step against 0.2658 with the full ones
 // (H100, same call; docs/performance.md).
 // The full 2D bodies are capped at FORCES_2D_MAXNREG = 64 registers (forces_2d: 40 B of spill
