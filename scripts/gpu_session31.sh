@@ -7,6 +7,8 @@
 #   RES   particles across (default 512; 256 is a quarter of the cost, 0.68 s per L/U on an H100)
 #   PT    transport pressure in Pa (default 100)
 #   BACKEND cuda (default) or cpu, for a dry run off the GPU machine
+#   EXTRA more --set flags for a fresh run (a resumed one keeps its checkpoint's), e.g.
+#         EXTRA="--set time.steady_tol=1e-2" to try the steady-state branch on a coarse CPU run
 #   STOPS the times (L/U) at which the run stops, writes its full record (profiles, field) and
 #         resumes (default "170 250"; multiples of 5, the checkpoint interval). Between them
 #         --error-every 5 writes the error against Ghia every 5 L/U (error_history.csv, .png),
@@ -35,8 +37,9 @@ rm -rf "$D"
 if [ -f ".gpu/$N/checkpoint.bin" ]; then cp -r ".gpu/$N" "$D"; say "resuming $N from its checkpoint"; fi
 mkdir -p "$D/records"
 V="cavity-re10000 --backend ${BACKEND:-cuda} --block-size 128 -q --checkpoint-every 5 --error-every 5 --out $D"
-P="--set eos.background_pressure=0 --set particles.transport_pressure=$PT --set particles.resolution=$RES --set output.vtk=false"
+P="--set eos.background_pressure=0 --set particles.transport_pressure=$PT --set particles.resolution=$RES --set output.vtk=false ${EXTRA:-}"
 for T in $STOPS; do
+  [ -f "$D/records/steady.json" ] && { say "the run reached its steady state in an earlier call (records/steady.json)"; break; }
   [ -f "$D/records/t$T.json" ] && { say "t = $T L/U already recorded"; continue; }
   [ "$(left)" -lt 30 ] && { say "stop: $(left) s left"; break; }
   say "== Re 10000, $RES^2, transport pressure $PT Pa, to $T L/U"
