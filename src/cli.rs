@@ -1561,7 +1561,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if let Some(e) = &trend {
         // a run with the test off (steady_tol = 0, the paper's fixed-length cases) is judged by
         // the case files' tolerance
-        let tol = if scene.time.steady_tol > 0.0 { scene.time.steady_tol } else { 1e-5 };
+        let tol = if scene.time.steady_tol > 0.0 { scene.time.steady_tol } else { cavity::CASE_STEADY_TOL };
         let steady = if res.summary.steady_state_reached {
             "steady: the steady-state test stopped the run".to_string()
         } else if e.rate_per_s.abs() < tol {
@@ -1709,6 +1709,8 @@ mod tests {
             let re = s.reynolds();
             assert!((re - c.re as f64).abs() <= 1e-9 * c.re as f64, "{}: Re {re} against the table's {}", c.name, c.re);
             assert!(s.time.t_end > cavity::AVERAGE_WINDOW, "{}: t_end {}", c.name, s.time.t_end);
+            // the tolerance a run with the test off is judged by is the case files' own
+            assert_eq!(s.time.steady_tol, cavity::CASE_STEADY_TOL, "{}", c.name);
             c.reference.tables(c.re).unwrap_or_else(|e| panic!("{}: {e:#}", c.name));
         }
         // the Re 10000 case ships the setting that passed its bound (docs/validation.md)

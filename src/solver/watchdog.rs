@@ -37,19 +37,14 @@ impl Mode {
         }
     }
 
-    /// What to change, for the failure message, for a run with none of the distribution's
-    /// remedies on: [`Self::remedy_in`] with the default [`Remedies`]. A time-step failure (the
-    /// acoustic mode) wants a smaller step or a stiffer fluid; voids, clumps and wall contacts
-    /// come from the particle distribution (negative pressure pulls particles together and onto
-    /// their mirror images), for which shifting is the remedy measured in docs/stability.md.
-    pub fn remedy(&self) -> String {
-        self.remedy_in(false, &Remedies::default())
-    }
-
-    /// What to change, knowing which way a density failure went and which of the distribution's
-    /// remedies the run already had, so the message proposes only what is left. A particle far
-    /// below rho0 is fluid in tension, a void opening (session 22: the cavity's upstream lid
-    /// corner at 512^2), which is the distribution's failure more than the step's.
+    /// What to change, for the failure message, knowing which way a density failure went and
+    /// which of the distribution's remedies the run already had, so the message proposes only
+    /// what is left. A time-step failure (the acoustic mode) wants a smaller step or a stiffer
+    /// fluid; voids, clumps and wall contacts come from the particle distribution (negative
+    /// pressure pulls particles together and onto their mirror images), for which shifting is
+    /// the remedy measured in docs/stability.md. A particle far below rho0 is fluid in tension,
+    /// a void opening (session 22: the cavity's upstream lid corner at 512^2), which is the
+    /// distribution's failure more than the step's.
     pub fn remedy_in(&self, rarefaction: bool, on: &Remedies) -> String {
         const STEP: &str = "lower time.dt or time.cfl";
         match self {
@@ -320,17 +315,18 @@ mod tests {
 
     #[test]
     fn distribution_failures_point_at_shifting_and_step_failures_at_the_step() {
+        let none = Remedies::default();
         for m in [Mode::Void, Mode::Clump, Mode::WallPenetration] {
-            assert!(m.remedy().contains("particles.shifting = 6"), "{:?}", m);
+            assert!(m.remedy_in(false, &none).contains("particles.shifting = 6"), "{:?}", m);
         }
         for m in [Mode::NonFinite, Mode::DensityDeviation, Mode::VelocityBlowUp] {
-            assert!(m.remedy().contains("time.dt") && !m.remedy().contains("shifting"), "{:?}", m);
-            assert_eq!(m.remedy_in(false, &Remedies::default()), m.remedy());
+            let r = m.remedy_in(false, &none);
+            assert!(r.contains("time.dt") && !r.contains("shifting"), "{:?}", m);
         }
         // a density failure in tension is a void opening: the distribution's remedies first
-        let r = Mode::DensityDeviation.remedy_in(true, &Remedies::default());
+        let r = Mode::DensityDeviation.remedy_in(true, &none);
         assert!(r.starts_with("A rarefaction") && r.contains("particles.shifting = 6") && r.contains("time.dt"), "{r}");
-        assert_eq!(Mode::Void.remedy_in(true, &Remedies::default()), Mode::Void.remedy());
+        assert_eq!(Mode::Void.remedy_in(true, &none), Mode::Void.remedy_in(false, &none));
     }
 
     #[test]

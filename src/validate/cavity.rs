@@ -294,6 +294,10 @@ pub struct CavityRun {
     pub history: Vec<ErrorRow>,
 }
 
+/// The steady-state tolerance of the case files (1/s): what [`EnergyTrend`]'s rate is judged
+/// against when a run has the scene's own test off (`time.steady_tol = 0`).
+pub const CASE_STEADY_TOL: f64 = 1e-5;
+
 /// Simulated time over which [`EnergyTrend`] measures the kinetic energy's change (s; 10 L/U
 /// in the case files' units).
 pub const TREND_WINDOW: f64 = 10.0;
@@ -320,8 +324,8 @@ impl EnergyTrend {
     pub fn of(history: &[crate::backend::Diagnostics]) -> Option<Self> {
         let last = history.last()?;
         let from = last.t - TREND_WINDOW.min(0.5 * (last.t - history.first()?.t));
-        // the latest output at or before the window's start, else the first
-        // from >= the first output's time, so this finds one
+        // the latest output at or before the window's start (from >= the first output's time,
+        // so there is one)
         let first = history.iter().rev().find(|d| d.t <= from + 1e-9)?;
         let over = last.t - first.t;
         // a zero start, or a non-finite energy (a failed state), has no trend
