@@ -24,6 +24,13 @@
 # checkpoint in .gpu/re10k-long-512-pt100 (git-ignored). The steady-state test (1e-5 per s) is
 # estimated to fire near 880-950 L/U: STOPS="500 600 700 800 900" BUDGET=585, twice or more,
 # continues it.
+# Session 24 (H200) ran that: 500 L/U recorded, then the steady-state test as it was (secants over
+# the last 10 outputs, 1 L/U) stopped the run at 563.1 L/U during a pause in the spin-up, with
+# the energy still rising 1.2e-4 per s over the last 56 L/U. The test is mended (a least-squares
+# slope over the last tenth of the run); that call's records/steady.json was moved aside in
+# .gpu/re10k-long-512-pt100 so the script does not skip the run. Next: STOPS="600 700 800 900
+# 1000" BUDGET=585, resumed from the 560 L/U checkpoint with a binary that has the mended test;
+# the energy fit (an estimate) puts the mended test's stop near 890-925 L/U.
 set -u -o pipefail
 LOG=log-31.txt . "$(dirname "$0")/gpu_env.sh"
 BUDGET=${BUDGET:-585}

@@ -1562,15 +1562,20 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         // a run with the test off (steady_tol = 0, the paper's fixed-length cases) is judged by
         // the case files' tolerance
         let tol = if scene.time.steady_tol > 0.0 { scene.time.steady_tol } else { cavity::CASE_STEADY_TOL };
+        // judged as the steady-state test judges: by the slope fitted over its window
+        let (rate, fitted) = match (e.window_s, e.window_rate_per_s) {
+            (Some(w), Some(r)) => (r, format!(", |dE/dt|/E fitted over the last {w:.1} s {r:.1e} per s")),
+            _ => (e.rate_per_s.abs(), String::new()),
+        };
         let steady = if res.summary.steady_state_reached {
             "steady: the steady-state test stopped the run".to_string()
-        } else if e.rate_per_s.abs() < tol {
-            format!("changing by less than {tol:e} per s over this window")
+        } else if rate < tol {
+            format!("changing by less than {tol:e} per s")
         } else {
             format!("not steady (over {tol:e} per s), so the flow and its error still change with time")
         };
         println!(
-            "  kinetic energy {:.4e} {} at t = {:.1} s, {:+.2}% over the last {:.1} s ({:.1e} per s): {steady}",
+            "  kinetic energy {:.4e} {} at t = {:.1} s, {:+.2}% over the last {:.1} s ({:.1e} per s){fitted}: {steady}",
             e.final_value,
             if scene.dim == 3 { "J" } else { "J/m" },
             res.summary.t_end,

@@ -373,7 +373,7 @@ fn validate_error_history_tracks_the_error_and_survives_a_resume() {
     // the resumed record's energy trend reaches back into the first call's diagnostics (read
     // back from diagnostics.csv, which keeps 10 significant digits)
     let recb: serde_json::Value = serde_json::from_str(&read(&b.join("validation.json"))).unwrap();
-    for k in ["final_value", "over_s", "relative_change", "rate_per_s"] {
+    for k in ["final_value", "over_s", "relative_change", "rate_per_s", "window_s", "window_rate_per_s"] {
         let (x, y) = (recb["kinetic_energy"][k].as_f64().unwrap(), rec["kinetic_energy"][k].as_f64().unwrap());
         assert!((x - y).abs() <= 1e-8 * y.abs(), "kinetic_energy.{k}: resumed {x} against uninterrupted {y}");
     }

@@ -139,36 +139,98 @@ pub fn stepping(scene: &Scene) -> Stepping {
     }
 }
 
-/// Outputs over which the steady-state test measures dE/dt (and half of them, see below).
+/// The fewest outputs over which the steady-state test fits dE/dt (the first check comes at the
+/// output after them).
 pub const STEADY_WINDOW: usize = 10;
 
+/// The share of the simulated time over which the steady-state test fits dE/dt, when that is
+/// longer than [`STEADY_WINDOW`] outputs.
+pub const STEADY_WINDOW_SHARE: f64 = 0.1;
+
+/// The least-squares slope of the kinetic energy against time over `h`.
+fn energy_slope(h: &[Diagnostics]) -> f64 {
+    let m = h.len() as f64;
+    let (mt, me) = h.iter().fold((0.0, 0.0), |(a, b), d| (a + d.t / m, b + d.kinetic_energy / m));
+    let (num, den) = h.iter().fold((0.0, 0.0), |(n, q), d| {
+        let x = d.t - mt;
+        (n + x * (d.kinetic_energy - me), q + x * x)
+    });
+    if den > 0.0 {
+        num / den
+    } else {
+        f64::NAN
+    }
+}
+
 /// The steady-state test at an output time: Some(the stop reason) when the relative rate of
-/// change of the kinetic energy, |dE/dt| / E, fell below the scene's `time.steady_tol`, measured
-/// over the last [`STEADY_WINDOW`] outputs and over the last half of them (both must pass).
-/// Between two consecutive outputs the kinetic energy of a particle flow fluctuates: the Re 10000
-/// cavity, still gaining 0.2% per L/U, once showed a two-sample rate of 9e-6 1/s and was stopped
-/// as steady at 118 L/U (docs/validation.md).
+/// change of the kinetic energy, |dE/dt| / E, is below the scene's `time.steady_tol`, with dE/dt
+/// the least-squares slope over a window and over the window's second half (both must pass). The
+/// window is the last tenth of the simulated time ([`STEADY_WINDOW_SHARE`]), and at least the
+/// last [`STEADY_WINDOW`] outputs.
+/// Why so long: a flow that changes on a time scale of hundreds of L/U pauses for a while. The
+/// Re 10000 cavity at 512^2, still gaining 1e-4 per L/U over 40 L/U, once had a slope of
+/// 8.6e-6 1/s over its last 10 outputs (1 L/U) and was stopped as steady at 563 L/U (session 24,
+/// docs/validation.md). Before that, a two-sample rate of 9e-6 1/s stopped it at 118 L/U.
 pub fn steady_state(scene: &Scene, history: &[Diagnostics]) -> Option<String> {
-    let n = history.len();
-    if !(scene.time.steady_tol > 0.0) || n <= STEADY_WINDOW {
+    if !(scene.time.steady_tol > 0.0) {
         return None;
     }
-    let d = &history[n - 1];
-    if !(d.kinetic_energy > 0.0) {
-        return None;
-    }
-    let rate = |lag: usize| {
-        let p = &history[n - 1 - lag];
-        ((d.kinetic_energy - p.kinetic_energy) / (d.t - p.t)).abs() / d.kinetic_energy
-    };
-    let (r_full, r_half) = (rate(STEADY_WINDOW), rate(STEADY_WINDOW / 2));
-    let r = r_full.max(r_half);
-    (r < scene.time.steady_tol).then(|| {
+    let w = SteadyWindow::of(history)?;
+    let tol = scene.time.steady_tol;
+    (w.rate_full < tol && w.rate_half < tol).then(|| {
         format!(
-            "steady state: |dE/dt|/E = {r:.2e} 1/s < {:.1e} over the last {STEADY_WINDOW} outputs (to t = {:.4} s)",
-            scene.time.steady_tol, d.t
+            "steady state: |dE/dt|/E = {:.2e} 1/s < {tol:.1e}, the least-squares slope over the last {:.4} s ({} outputs) and over its second half (to t = {:.4} s)",
+            w.rate(),
+            w.span,
+            w.outputs,
+            history[history.len() - 1].t
         )
     })
+}
+
+/// What the steady-state test measures at the last output of `history`: |dE/dt| / E fitted over
+/// its window and over the window's second half.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SteadyWindow {
+    /// The window's length (s): the last tenth of the simulated time, at least the last
+    /// [`STEADY_WINDOW`] outputs.
+    pub span: f64,
+    /// Output intervals in the window.
+    pub outputs: usize,
+    /// |dE/dt| / E over the window and over its second half (1/s).
+    pub rate_full: f64,
+    pub rate_half: f64,
+}
+
+impl SteadyWindow {
+    /// None before [`STEADY_WINDOW`] + 1 outputs, or with no positive energy at the end.
+    pub fn of(history: &[Diagnostics]) -> Option<Self> {
+        let n = history.len();
+        if n <= STEADY_WINDOW {
+            return None;
+        }
+        let d = &history[n - 1];
+        if !(d.kinetic_energy > 0.0) {
+            return None;
+        }
+        let span = (d.t - history[n - 1 - STEADY_WINDOW].t).max(STEADY_WINDOW_SHARE * (d.t - history[0].t));
+        let from = |w: f64| history.partition_point(|p| p.t < d.t - w - 1e-9 * w);
+        let (full, half) = (&history[from(span)..], &history[from(0.5 * span)..]);
+        if half.len() < 3 {
+            return None;
+        }
+        let rel = |h: &[Diagnostics]| energy_slope(h).abs() / d.kinetic_energy;
+        Some(SteadyWindow { span, outputs: full.len() - 1, rate_full: rel(full), rate_half: rel(half) })
+    }
+
+    /// The larger of the two rates (NaN if either is).
+    pub fn rate(&self) -> f64 {
+        if self.rate_full.is_nan() || self.rate_half.is_nan() {
+            f64::NAN
+        } else {
+            self.rate_full.max(self.rate_half)
+        }
+    }
 }
 
 /// Reject a fixed time step above the stability limits before running.
@@ -579,8 +641,59 @@ mod tests {
         let sc = cavity();
         assert_eq!(steady_state(&sc, &history(&s[..STEADY_WINDOW])), None, "window not full yet");
         let why = steady_state(&sc, &history(&s)).expect("steady");
-        assert!(why.contains("over the last 10 outputs"), "{why}");
+        assert!(why.contains("over the last 1.0000 s (10 outputs)"), "{why}");
         let off = Scene::default_cavity().with_overrides(&["time.steady_tol=0".into()]).unwrap();
         assert_eq!(steady_state(&off, &history(&s)), None, "steady_tol = 0 runs to t_end");
+    }
+
+    /// E = 1 - e^(-t/tau): |dE/dt| / E = e^(-t/tau) / (tau (1 - e^(-t/tau))) reaches 1e-5 at
+    /// t* = 92.1 s for tau = 10 s. The slopes fitted over [0.9 t, t] and [0.95 t, t] are the
+    /// rates near 0.95 t and 0.975 t, so the test fires once 0.95 t > t*, at t = 97 s (outputs
+    /// every 0.1 s), and not before t*.
+    #[test]
+    fn an_exponential_approach_is_steady_just_after_its_rate_passes_the_tolerance() {
+        let (tau, sc) = (10.0, cavity());
+        let s: Vec<(f64, f64)> = (0..=1500).map(|k| 0.1 * k as f64).map(|t| (t, 1.0 - (-t / tau).exp())).collect();
+        let h = history(&s);
+        let fired = (STEADY_WINDOW + 1..=h.len()).find(|&n| steady_state(&sc, &h[..n]).is_some()).map(|n| h[n - 1].t);
+        let t_star = tau * (1.0f64 / (tau * 1e-5)).ln();
+        let t = fired.expect("the energy flattens within 150 s");
+        assert!((t_star..t_star / 0.94).contains(&t), "fired at {t} s; the rate reaches 1e-5 at {t_star:.1} s");
+    }
+
+    /// The Re 10000 cavity at 512^2 with p_t = 100 Pa (H200, session 24) from rest to 563.1 L/U:
+    /// every 1 L/U to 540, then every output (0.1 L/U). The energy still gains 1e-4 per L/U over
+    /// the last 40 L/U, in steps with pauses between them; the last 1 L/U is such a pause, which
+    /// the 10-output test (secants over the last 10 and 5 outputs) took for a steady state.
+    /// Fitted over a tenth of the run's time, no prefix of the history is steady.
+    #[test]
+    fn a_pause_in_a_slow_spin_up_is_not_a_steady_state() {
+        let read = |f: &str| -> Vec<(f64, f64)> {
+            let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/results").join(f);
+            let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            let row = |l: &str| {
+                let mut v = l.split(',').map(|v| v.parse::<f64>().unwrap());
+                (v.next().unwrap(), v.next().unwrap())
+            };
+            text.lines().skip(1).map(row).collect()
+        };
+        let mut s: Vec<(f64, f64)> = read("cavity-re10000-512-pt100-long-cuda-energy.csv");
+        s.retain(|&(t, _)| t < 539.95);
+        s.extend(read("cavity-re10000-512-pt100-t540-563-cuda-energy.csv"));
+        assert!(s.len() == 772 && (s[s.len() - 1].0 - 563.1).abs() < 1e-9, "{} rows", s.len());
+        let h = history(&s);
+        let secant = |n: usize, lag: usize| {
+            let (d, p) = (&h[n - 1], &h[n - 1 - lag]);
+            ((d.kinetic_energy - p.kinetic_energy) / (d.t - p.t)).abs() / d.kinetic_energy
+        };
+        let old: Vec<f64> = (STEADY_WINDOW + 1..=h.len())
+            .filter(|&n| secant(n, 10).max(secant(n, 5)) < 1e-5)
+            .map(|n| h[n - 1].t)
+            .collect();
+        assert_eq!(old, [563.1], "the pause the 10-output test stopped at");
+        let sc = cavity();
+        for n in STEADY_WINDOW + 1..=h.len() {
+            assert_eq!(steady_state(&sc, &h[..n]), None, "stopped at t = {} L/U", h[n - 1].t);
+        }
     }
 }

@@ -314,8 +314,14 @@ pub struct EnergyTrend {
     pub over_s: f64,
     /// E(end) / E(end - over_s) - 1.
     pub relative_change: f64,
-    /// relative_change / over_s (1/s), to set against the scene's `time.steady_tol`.
+    /// relative_change / over_s (1/s).
     pub rate_per_s: f64,
+    /// The steady-state test's window at the end (s; [`crate::solver::SteadyWindow`]: the last
+    /// tenth of the simulated time, at least the last 10 outputs), and its |dE/dt| / E there
+    /// (1/s, the larger of the slopes fitted over the window and over its second half), the
+    /// figure to set against `time.steady_tol`. None with 10 outputs or fewer.
+    pub window_s: Option<f64>,
+    pub window_rate_per_s: Option<f64>,
 }
 
 impl EnergyTrend {
@@ -337,11 +343,14 @@ impl EnergyTrend {
             return None;
         }
         let rel = last.kinetic_energy / first.kinetic_energy - 1.0;
+        let w = crate::solver::SteadyWindow::of(history).filter(|w| w.rate().is_finite());
         Some(EnergyTrend {
             final_value: last.kinetic_energy,
             over_s: over,
             relative_change: rel,
             rate_per_s: rel / over,
+            window_s: w.map(|w| w.span),
+            window_rate_per_s: w.map(|w| w.rate()),
         })
     }
 }
@@ -679,6 +688,12 @@ mod tests {
         let want = (1.0 - (-400.0f64 / 160.0).exp()) / (1.0 - (-390.0f64 / 160.0).exp()) - 1.0;
         assert_eq!((e.over_s, e.final_value), (10.0, long[80].1));
         assert!((e.relative_change - want).abs() < 1e-12 && (e.rate_per_s - want / 10.0).abs() < 1e-13, "{e:?}");
+        // the steady-state test's window: 10 outputs (50 s; a tenth of the run is 40 s), where the
+        // fitted slope is dE/dt at the window's middle, 375 s, to a fraction of a percent
+        let rate = (-375.0f64 / 160.0).exp() / 160.0 / long[80].1;
+        assert_eq!(e.window_s, Some(50.0));
+        let r = e.window_rate_per_s.unwrap();
+        assert!((r / rate - 1.0).abs() < 3e-3, "fitted {r:e} against {rate:e}");
         // 0 .. 4 s: over 2 to 4 s, not against the zero start
         let short = [(0.0, 0.0), (1.0, 0.5), (2.0, 1.0), (3.0, 1.2), (4.0, 1.5)];
         let e = EnergyTrend::of(&h(&short)).unwrap();
