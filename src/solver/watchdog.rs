@@ -75,7 +75,8 @@ pub struct Remedies {
     /// More than one phase: shifting and the transport pressure are single-phase only.
     pub multiphase: bool,
     /// density = "continuity": its failures at the paper's cavity corners were all voids in
-    /// tension, which only the summation density (with shifting) ran through (docs/performance.md).
+    /// tension; at 512^2 only a background pressure of 2 rho U^2 ran it through (session 24; the
+    /// summation density ran through with shifting; docs/performance.md).
     pub continuity: bool,
 }
 
@@ -107,9 +108,10 @@ impl Remedies {
         }
         let mut try_ = Vec::new();
         // measured first: every continuity-density failure at the cavity's corners (with a
-        // background pressure, shifting or a transport pressure) was a void in tension
+        // background pressure of 1 or 4 Pa, shifting or a transport pressure) was a void in
+        // tension; 2 Pa finished
         if self.continuity {
-            try_.push("density = \"summation\" (with the continuity density every remedy below failed at the cavity's lid corners; docs/performance.md)");
+            try_.push("density = \"summation\" (at 512^2 the continuity density ran the Re 100 cavity through only with eos.background_pressure = 2 Pa = 2 rho U^2; with 1 or 4 Pa, shifting or a transport pressure it failed at the lid corners; docs/performance.md)");
         }
         // shifting and the transport pressure move the particles the same way: one of them
         if !self.multiphase && self.shifting <= 0.0 && self.transport_pressure <= 0.0 {
