@@ -168,9 +168,9 @@ fn energy_slope(h: &[Diagnostics]) -> f64 {
 /// window is the last tenth of the simulated time ([`STEADY_WINDOW_SHARE`]), and at least the
 /// last [`STEADY_WINDOW`] outputs.
 /// Why so long: a flow that changes on a time scale of hundreds of L/U pauses for a while. The
-/// Re 10000 cavity at 512^2, still gaining 1e-4 per L/U over 40 L/U, once had a slope of
-/// 8.6e-6 1/s over its last 10 outputs (1 L/U) and was stopped as steady at 563 L/U (session 24,
-/// docs/validation.md). Before that, a two-sample rate of 9e-6 1/s stopped it at 118 L/U.
+/// Re 10000 cavity at 512^2, still gaining 1.2e-4 per s (a least-squares slope over its last
+/// 56 L/U), once had a secant of 8.6e-6 1/s over its last 10 outputs (1 L/U) and was stopped as
+/// steady at 563 L/U (session 24, docs/validation.md). Before that, a two-sample rate of 9e-6 1/s stopped it at 118 L/U.
 pub fn steady_state(scene: &Scene, history: &[Diagnostics]) -> Option<String> {
     if !(scene.time.steady_tol > 0.0) {
         return None;

@@ -75,8 +75,9 @@ pub struct Remedies {
     /// More than one phase: shifting and the transport pressure are single-phase only.
     pub multiphase: bool,
     /// density = "continuity": its failures at the paper's cavity corners were all voids in
-    /// tension; at 512^2 only a background pressure of 2 rho U^2 ran it through (session 24; the
-    /// summation density ran through with shifting; docs/performance.md).
+    /// tension; at 512^2 a background pressure of 2 rho U^2 ran it through (4 rho U^2 only with
+    /// --fast-math; session 24; the summation density ran through with shifting;
+    /// docs/performance.md).
     pub continuity: bool,
 }
 
@@ -108,10 +109,10 @@ impl Remedies {
         }
         let mut try_ = Vec::new();
         // measured first: every continuity-density failure at the cavity's corners (with a
-        // background pressure of 1 or 4 Pa, shifting or a transport pressure) was a void in
-        // tension; 2 Pa finished
+        // background pressure of 1 Pa, or 4 Pa with IEEE kernels, shifting or a transport
+        // pressure) was a void in tension; 2 Pa finished
         if self.continuity {
-            try_.push("density = \"summation\" (at 512^2 the continuity density ran the Re 100 cavity through only with eos.background_pressure = 2 Pa = 2 rho U^2; with 1 or 4 Pa, shifting or a transport pressure it failed at the lid corners; docs/performance.md)");
+            try_.push("density = \"summation\" (at 512^2 the continuity density ran the Re 100 cavity through with eos.background_pressure = 2 Pa = 2 rho U^2, and with 4 Pa only with --fast-math, at the density limit; with 1 Pa, shifting or a transport pressure it failed at the lid corners; docs/performance.md)");
         }
         // shifting and the transport pressure move the particles the same way: one of them
         if !self.multiphase && self.shifting <= 0.0 && self.transport_pressure <= 0.0 {
