@@ -147,19 +147,15 @@ pub const STEADY_WINDOW: usize = 10;
 /// longer than [`STEADY_WINDOW`] outputs.
 pub const STEADY_WINDOW_SHARE: f64 = 0.1;
 
-/// The least-squares slope of the kinetic energy against time over `h`.
-fn energy_slope(h: &[Diagnostics]) -> f64 {
-    let m = h.len() as f64;
-    let (mt, me) = h.iter().fold((0.0, 0.0), |(a, b), d| (a + d.t / m, b + d.kinetic_energy / m));
-    let (num, den) = h.iter().fold((0.0, 0.0), |(n, q), d| {
-        let x = d.t - mt;
-        (n + x * (d.kinetic_energy - me), q + x * x)
-    });
-    if den > 0.0 {
-        num / den
-    } else {
-        f64::NAN
-    }
+/// Least-squares slope of y against x (NaN for fewer than two distinct x). Shared by the
+/// steady-state test and the validations' fits (`validate::analytic` re-exports it).
+pub fn least_squares_slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
 }
 
 /// The steady-state test at an output time: Some(the stop reason) when the relative rate of
@@ -170,7 +166,8 @@ fn energy_slope(h: &[Diagnostics]) -> f64 {
 /// Why so long: a flow that changes on a time scale of hundreds of L/U pauses for a while. The
 /// Re 10000 cavity at 512^2, still gaining 1.2e-4 per s (a least-squares slope over its last
 /// 56 L/U), once had a secant of 8.6e-6 1/s over its last 10 outputs (1 L/U) and was stopped as
-/// steady at 563 L/U (session 24, docs/validation.md). Before that, a two-sample rate of 9e-6 1/s stopped it at 118 L/U.
+/// steady at 563 L/U (session 24, docs/validation.md). Before that, a two-sample rate of
+/// 9e-6 1/s stopped it at 118 L/U.
 pub fn steady_state(scene: &Scene, history: &[Diagnostics]) -> Option<String> {
     if !(scene.time.steady_tol > 0.0) {
         return None;
@@ -219,7 +216,10 @@ impl SteadyWindow {
         if half.len() < 3 {
             return None;
         }
-        let rel = |h: &[Diagnostics]| energy_slope(h).abs() / d.kinetic_energy;
+        let rel = |h: &[Diagnostics]| {
+            let (t, e): (Vec<f64>, Vec<f64>) = h.iter().map(|p| (p.t, p.kinetic_energy)).unzip();
+            least_squares_slope(&t, &e).abs() / d.kinetic_energy
+        };
         Some(SteadyWindow { span, outputs: full.len() - 1, rate_full: rel(full), rate_half: rel(half) })
     }
 

@@ -34,15 +34,8 @@ pub struct CaseErrors {
     pub block_size: Option<u32>,
 }
 
-/// Least-squares slope of y against x.
-pub fn least_squares_slope(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let mx = x.iter().sum::<f64>() / n;
-    let my = y.iter().sum::<f64>() / n;
-    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
-    sxy / sxx
-}
+/// The validations' fits use the solver's least-squares slope (its steady-state test does too).
+pub use crate::solver::least_squares_slope;
 
 /// Taylor-Green at `resolution` particles across the unit box: relative error of the energy
 /// decay rate (fit of ln E over t >= 0.4) against 2b = -16 pi^2 nu / L^2, plus the L2 velocity

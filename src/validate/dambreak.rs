@@ -158,18 +158,10 @@ impl FrontErrors {
     }
 }
 
-/// Least-squares slope of y over x.
+/// Least-squares slope of the points' y over their x (the solver's fit).
 fn slope(pts: &[(f64, f64)]) -> f64 {
-    let n = pts.len().max(1) as f64;
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
-    if sxx > 0.0 {
-        sxy / sxx
-    } else {
-        f64::NAN
-    }
+    let (x, y): (Vec<f64>, Vec<f64>) = pts.iter().copied().unzip();
+    crate::solver::least_squares_slope(&x, &y)
 }
 
 /// Z_sph at T by linear interpolation of the front history (T, Z), None outside it.
