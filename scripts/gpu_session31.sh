@@ -40,8 +40,15 @@ STOPS=${STOPS:-170 250}
 N=re10k-long-$RES-pt$PT
 D=/tmp/$N
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
-rm -rf "$D"
-if [ -f ".gpu/$N/checkpoint.bin" ]; then cp -r ".gpu/$N" "$D"; say "resuming $N from its checkpoint"; fi
+# the later of two checkpoints: the carried one (.gpu/$N) or one a previous call left in $D on a
+# machine still warm (its last diagnostics row has the greater simulated time)
+last_t() { python3 -c "import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); print(r[-1]['t'] if r else -1)" "$1/diagnostics.csv" 2>/dev/null || echo -1; }
+if [ -f "$D/checkpoint.bin" ] && [ -f ".gpu/$N/checkpoint.bin" ] && python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$(last_t "$D")" "$(last_t ".gpu/$N")"; then
+  say "resuming $N from the later checkpoint left on this machine (t = $(last_t "$D") against the carried $(last_t ".gpu/$N"))"
+else
+  rm -rf "$D"
+  if [ -f ".gpu/$N/checkpoint.bin" ]; then cp -r ".gpu/$N" "$D"; say "resuming $N from its checkpoint (t = $(last_t "$D"))"; fi
+fi
 mkdir -p "$D/records"
 V="cavity-re10000 --backend ${BACKEND:-cuda} --block-size 128 -q --checkpoint-every 5 --error-every 5 --out $D"
 P="--set eos.background_pressure=0 --set particles.transport_pressure=$PT --set particles.resolution=$RES --set output.vtk=false ${EXTRA:-}"
