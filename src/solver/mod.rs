@@ -696,4 +696,29 @@ mod tests {
             assert_eq!(steady_state(&sc, &h[..n]), None, "stopped at t = {} L/U", h[n - 1].t);
         }
     }
+
+    /// The Re 10000 cavity at 48^2 on the CPU (session 25; `docs/results/cavity-re10000-48-pt100-steady-cpu*`):
+    /// the energy rises to about 430 L/U and then wanders within 0.6% of 0.0190 J/m; the test
+    /// stopped that run at 602.3 L/U. Its history every 1 L/U must be called steady there too,
+    /// and not while the energy was still rising.
+    #[test]
+    fn a_settled_coarse_cavity_is_steady_where_its_run_stopped() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("docs/results/cavity-re10000-48-pt100-steady-cpu-energy.csv");
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let s: Vec<(f64, f64)> = text
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let mut v = l.split(',').map(|v| v.parse::<f64>().unwrap());
+                (v.next().unwrap(), v.next().unwrap())
+            })
+            .collect();
+        assert!(s.len() == 604 && (s[s.len() - 1].0 - 602.3).abs() < 1e-9, "{} rows", s.len());
+        let h = history(&s);
+        let sc = cavity();
+        let first = (STEADY_WINDOW + 1..=h.len()).find(|&n| steady_state(&sc, &h[..n]).is_some()).map(|n| h[n - 1].t);
+        let t = first.expect("a run the test stopped at 602.3 L/U is never steady on its 1 L/U history");
+        assert!((590.0..=602.3).contains(&t), "first steady at t = {t} L/U, not near the run's stop at 602.3");
+    }
 }
