@@ -698,7 +698,7 @@ mod tests {
     }
 
     /// The Re 10000 cavity at 48^2 on the CPU (session 25; `docs/results/cavity-re10000-48-pt100-steady-cpu*`):
-    /// the energy rises to about 430 L/U and then wanders within 0.6% of 0.0190 J/m; the test
+    /// the energy rises to about 430 L/U and then stays within 0.7% of 0.0190 J/m; the test
     /// stopped that run at 602.3 L/U. Its history every 1 L/U must be called steady there too,
     /// and not while the energy was still rising.
     #[test]
