@@ -31,7 +31,7 @@
 # .gpu/re10k-long-512-pt100 so the script does not skip the run. Next: STOPS="600 700 800 900
 # 1000" BUDGET=585, resumed from the 560 L/U checkpoint with a binary that has the mended test;
 # the energy fit (an estimate) puts the mended test's stop near 890-925 L/U.
-# Session 25: fourteen device calls, none ran (every start failed or was refused), so the next
+# Session 25: sixteen device calls, none ran (every start failed or was refused), so the next
 # call is still that one. A call that finds a later checkpoint left in /tmp by an earlier call on
 # the same warm machine resumes from it.
 set -u -o pipefail
