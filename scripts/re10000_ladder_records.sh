@@ -20,16 +20,7 @@ for r in "$D"/n*_*; do
     echo "skip $r: $stem.json has a note (mended by hand); remove it first to replace it"; continue
   fi
   cp "$r/validation.json" "$stem.json"
-  python3 - "$r/diagnostics.csv" "$stem-energy.csv" <<'PY'
-import csv, sys
-rows = list(csv.DictReader(open(sys.argv[1])))
-with open(sys.argv[2], "w") as f:
-    f.write("t,kinetic_energy,max_density_dev,min_neighbours\n")
-    for x in rows:
-        t = float(x["t"])
-        if abs(t - round(t)) < 1e-6:
-            f.write(f"{x['t']},{x['kinetic_energy']},{x['max_density_dev']},{x['min_neighbours']}\n")
-PY
+  python3 "$(dirname "$0")/energy_history.py" "$r/diagnostics.csv" "$stem-energy.csv"
   echo "$stem.json"
 done
 done

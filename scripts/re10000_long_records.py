@@ -13,24 +13,16 @@ import csv
 import sys
 from pathlib import Path
 
+from energy_history import write_every_second
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 
 
 def main(run: Path) -> None:
-    diag = list(csv.DictReader(open(run / "diagnostics.csv")))
-    if not diag:
-        sys.exit(f"{run}/diagnostics.csv has no rows")
-    rows = [r for r in diag if abs(float(r["t"]) - round(float(r["t"]))) < 1e-6]
-    if rows[-1] is not diag[-1]:
-        rows.append(diag[-1])
     energy = RESULTS / "cavity-re10000-512-pt100-long-cuda-energy.csv"
-    with open(energy, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(["t", "kinetic_energy", "max_density_dev", "min_neighbours"])
-        for r in rows:
-            w.writerow([r["t"], r["kinetic_energy"], r["max_density_dev"], r["min_neighbours"]])
-    print(f"{energy.relative_to(ROOT)}: {len(rows)} rows, t = 0 .. {float(diag[-1]['t']):.1f}")
+    n, t_last = write_every_second(run / "diagnostics.csv", energy, keep_last=True)
+    print(f"{energy.relative_to(ROOT)}: {n} rows, t = 0 .. {t_last:.1f}")
 
     hist_file = RESULTS / "cavity-re10000-pt100-error-history-cuda.csv"
     old = list(csv.reader(open(hist_file)))

@@ -587,6 +587,22 @@ mod tests {
         samples.iter().map(|&(t, e)| Diagnostics { t, kinetic_energy: e, ..Default::default() }).collect()
     }
 
+    /// (t, kinetic energy) from the first two columns of a committed history in docs/results.
+    fn energy_csv(file: &str) -> Vec<(f64, f64)> {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/results").join(file);
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let row = |l: &str| {
+            let mut v = l.split(',').map(|v| v.parse::<f64>().unwrap());
+            (v.next().unwrap(), v.next().unwrap())
+        };
+        text.lines().skip(1).map(row).collect()
+    }
+
+    /// The time of the first output at which the steady-state test stops a run with history `h`.
+    fn first_steady(sc: &Scene, h: &[Diagnostics]) -> Option<f64> {
+        (STEADY_WINDOW + 1..=h.len()).find(|&n| steady_state(sc, &h[..n]).is_some()).map(|n| h[n - 1].t)
+    }
+
     #[test]
     fn progress_lines_come_once_per_interval_with_the_remaining_time() {
         let mut l = ProgressLog::new(60.0);
@@ -655,7 +671,7 @@ mod tests {
         let (tau, sc) = (10.0, cavity());
         let s: Vec<(f64, f64)> = (0..=1500).map(|k| 0.1 * k as f64).map(|t| (t, 1.0 - (-t / tau).exp())).collect();
         let h = history(&s);
-        let fired = (STEADY_WINDOW + 1..=h.len()).find(|&n| steady_state(&sc, &h[..n]).is_some()).map(|n| h[n - 1].t);
+        let fired = first_steady(&sc, &h);
         let t_star = tau * (1.0f64 / (tau * 1e-5)).ln();
         let t = fired.expect("the energy flattens within 150 s");
         assert!((t_star..t_star / 0.94).contains(&t), "fired at {t} s; the rate reaches 1e-5 at {t_star:.1} s");
@@ -668,18 +684,9 @@ mod tests {
     /// Fitted over a tenth of the run's time, no prefix of the history is steady.
     #[test]
     fn a_pause_in_a_slow_spin_up_is_not_a_steady_state() {
-        let read = |f: &str| -> Vec<(f64, f64)> {
-            let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/results").join(f);
-            let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            let row = |l: &str| {
-                let mut v = l.split(',').map(|v| v.parse::<f64>().unwrap());
-                (v.next().unwrap(), v.next().unwrap())
-            };
-            text.lines().skip(1).map(row).collect()
-        };
-        let mut s: Vec<(f64, f64)> = read("cavity-re10000-512-pt100-long-cuda-energy.csv");
+        let mut s = energy_csv("cavity-re10000-512-pt100-long-cuda-energy.csv");
         s.retain(|&(t, _)| t < 539.95);
-        s.extend(read("cavity-re10000-512-pt100-t540-563-cuda-energy.csv"));
+        s.extend(energy_csv("cavity-re10000-512-pt100-t540-563-cuda-energy.csv"));
         assert!(s.len() == 772 && (s[s.len() - 1].0 - 563.1).abs() < 1e-9, "{} rows", s.len());
         let h = history(&s);
         let secant = |n: usize, lag: usize| {
@@ -691,10 +698,7 @@ mod tests {
             .map(|n| h[n - 1].t)
             .collect();
         assert_eq!(old, [563.1], "the pause the 10-output test stopped at");
-        let sc = cavity();
-        for n in STEADY_WINDOW + 1..=h.len() {
-            assert_eq!(steady_state(&sc, &h[..n]), None, "stopped at t = {} L/U", h[n - 1].t);
-        }
+        assert_eq!(first_steady(&cavity(), &h), None, "stopped at that t (L/U)");
     }
 
     /// The Re 10000 cavity at 48^2 on the CPU (session 25; `docs/results/cavity-re10000-48-pt100-steady-cpu*`):
@@ -703,22 +707,11 @@ mod tests {
     /// and not while the energy was still rising.
     #[test]
     fn a_settled_coarse_cavity_is_steady_where_its_run_stopped() {
-        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("docs/results/cavity-re10000-48-pt100-steady-cpu-energy.csv");
-        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-        let s: Vec<(f64, f64)> = text
-            .lines()
-            .skip(1)
-            .map(|l| {
-                let mut v = l.split(',').map(|v| v.parse::<f64>().unwrap());
-                (v.next().unwrap(), v.next().unwrap())
-            })
-            .collect();
+        let s = energy_csv("cavity-re10000-48-pt100-steady-cpu-energy.csv");
         assert!(s.len() == 604 && (s[s.len() - 1].0 - 602.3).abs() < 1e-9, "{} rows", s.len());
         let h = history(&s);
-        let sc = cavity();
-        let first = (STEADY_WINDOW + 1..=h.len()).find(|&n| steady_state(&sc, &h[..n]).is_some()).map(|n| h[n - 1].t);
-        let t = first.expect("a run the test stopped at 602.3 L/U is never steady on its 1 L/U history");
+        let t = first_steady(&cavity(), &h)
+            .expect("a run the test stopped at 602.3 L/U is never steady on its 1 L/U history");
         assert!((590.0..=602.3).contains(&t), "first steady at t = {t} L/U, not near the run's stop at 602.3");
     }
 }
