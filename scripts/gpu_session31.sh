@@ -34,6 +34,11 @@
 # Session 25: sixteen device calls, none ran (every start failed or was refused), so the next
 # call is still that one. A call that finds a later checkpoint left in /tmp by an earlier call on
 # the same warm machine resumes from it.
+# Session 26: the 560 L/U checkpoint did not survive into this session's checkout (device files
+# do not outlast a session), so the 512^2 run would start from rest again: about 1000 L/U, more
+# than one session's device time. This session runs RES=256 from rest to its steady state
+# instead (STOPS="300 500 700 900 1100 1300 1500"); a call on a warm machine with nothing carried
+# resumes from the checkpoint the last call left in /tmp.
 set -u -o pipefail
 LOG=log-31.txt . "$(dirname "$0")/gpu_env.sh"
 BUDGET=${BUDGET:-585}
@@ -46,7 +51,7 @@ nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | t
 # the later of two checkpoints: the carried one (.gpu/$N) or one a previous call left in $D on a
 # machine still warm (its last diagnostics row has the greater simulated time)
 last_t() { python3 -c "import csv,sys; r=list(csv.DictReader(open(sys.argv[1]))); print(r[-1]['t'] if r else -1)" "$1/diagnostics.csv" 2>/dev/null || echo -1; }
-if [ -f "$D/checkpoint.bin" ] && [ -f ".gpu/$N/checkpoint.bin" ] && python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$(last_t "$D")" "$(last_t ".gpu/$N")"; then
+if [ -f "$D/checkpoint.bin" ] && { [ ! -f ".gpu/$N/checkpoint.bin" ] || python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) > float(sys.argv[2]) else 1)" "$(last_t "$D")" "$(last_t ".gpu/$N")"; }; then
   say "resuming $N from the later checkpoint left on this machine (t = $(last_t "$D") against the carried $(last_t ".gpu/$N"))"
 else
   rm -rf "$D"
