@@ -231,6 +231,16 @@ pub struct ValidateArgs {
     /// its end.
     #[arg(long)]
     pub resume: bool,
+    /// A single cavity case: start from the state in DIR/checkpoint.bin of a run of the same
+    /// case at another resolution (grid sequencing: a steady state sooner). This run's particles
+    /// sit on its own lattice and take the velocity interpolated from that run's particles (a
+    /// Shepard-normalised kernel sum over those within 2 dr, dr that run's spacing: less
+    /// smoothing than its own 2h support); the run goes on from that checkpoint's
+    /// time and keeps that run's diagnostics and error-history rows before it. Give that run's
+    /// --set values again (all but particles.resolution and time.t_end may not differ) and a new
+    /// --out; continue the new run itself with --resume.
+    #[arg(long, value_name = "DIR")]
+    pub init_from: Option<PathBuf>,
     /// With `all`: copy every case's result files into DIR/results (as <case>-<backend>.json,
     /// <case>-ladder-<backend>.csv, ...) and its charts into DIR/img/<case>-<backend>/, then
     /// regenerate the tables of the docs (`sphgpu docs`), e.g. --docs docs.
@@ -516,6 +526,123 @@ fn read_resume(
     let (c, meta) = crate::output::checkpoint::read(&dir.join("checkpoint.bin"))?;
     let s = Scene::from_toml(&meta.scene_toml, &format!("scene in {}/checkpoint.bin", dir.display()))?;
     Ok((s, (c, meta)))
+}
+
+/// The scene values in which `a` and `b` differ, as `key: A / B`, leaving out the keys of
+/// `ignore` (dotted, as `--set` names them).
+fn scene_differences(a: &Scene, b: &Scene, ignore: &[&str]) -> Result<Vec<String>> {
+    fn flatten(prefix: &str, v: &toml::Value, out: &mut std::collections::BTreeMap<String, String>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    flatten(&if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") }, x, out);
+                }
+            }
+            other => {
+                out.insert(prefix.to_string(), other.to_string());
+            }
+        }
+    }
+    let (mut fa, mut fb) = (Default::default(), Default::default());
+    flatten("", &toml::Value::try_from(a)?, &mut fa);
+    flatten("", &toml::Value::try_from(b)?, &mut fb);
+    let keys: std::collections::BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
+    let none = "(unset)".to_string();
+    Ok(keys
+        .into_iter()
+        .filter(|k| !ignore.contains(&k.as_str()))
+        .filter_map(|k| {
+            let (x, y) = (fa.get(k).unwrap_or(&none), fb.get(k).unwrap_or(&none));
+            (x != y).then(|| format!("{k}: {x} there, {y} here"))
+        })
+        .collect())
+}
+
+/// `validate CASE --init-from SRC`: the state a cavity validation of `scene` starts from, made
+/// from the checkpoint of a run of the same scene at another resolution in SRC: this scene's
+/// lattice with the velocity interpolated from SRC's particles, at SRC's time and step, with
+/// SRC's diagnostics and error history copied into `out` (the rows a resumed run keeps). Returns
+/// the state, its run metadata and the record's `initialised_from` entry.
+fn init_from_other_resolution(
+    src: &std::path::Path,
+    out: &std::path::Path,
+    scene: &Scene,
+    opts: &RunOptions,
+    sets: &[String],
+) -> Result<(crate::backend::Checkpoint, crate::output::checkpoint::RunMeta, serde_json::Value)> {
+    if !src.join("checkpoint.bin").exists() {
+        bail!(
+            "--init-from: no checkpoint in {} (a validation writes one with --checkpoint-every, or on Ctrl-C)",
+            src.display()
+        );
+    }
+    let same = |a: &std::path::Path, b: &std::path::Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    if same(src, out) {
+        bail!("--init-from {}: give the new run its own --out, not the folder it starts from", src.display());
+    }
+    if out.join("checkpoint.bin").exists() {
+        bail!(
+            "--init-from: {} already holds a run's checkpoint: continue that run with --resume, or give another --out",
+            out.display()
+        );
+    }
+    let (s, (c, meta)) = read_resume(src)?;
+    if s.name != scene.name {
+        bail!("--init-from: the checkpoint in {} is of scene `{}`, not `{}`", src.display(), s.name, scene.name);
+    }
+    let diff = scene_differences(&s, scene, &["particles.resolution", "time.t_end"])?;
+    if !diff.is_empty() {
+        bail!(
+            "--init-from: the run in {} differs from this one in more than particles.resolution and time.t_end ({}): give its --set values again (its validation.json lists them under `overrides`)",
+            src.display(),
+            diff.join("; ")
+        );
+    }
+    if !(c.t < scene.time.t_end - cavity::AVERAGE_WINDOW - 1e-9) {
+        bail!(
+            "--init-from: the checkpoint is at t = {:.6} s, not before the averaging window of the last {} s before the end time {} s: raise the end time with --set time.t_end=T (T > {:.6})",
+            c.t,
+            cavity::AVERAGE_WINDOW,
+            scene.time.t_end,
+            c.t + cavity::AVERAGE_WINDOW
+        );
+    }
+    // this scene's own initial state (its lattice, its first step), then the other run's flow,
+    // interpolated over the source's spacing: with its own h (support 4 dr) the lid's boundary
+    // layer is smeared enough that a 16^2 -> 24^2 Re 100 start loses 11% of its kinetic energy
+    // in the first 0.1 s, with dr it gains 2.7% (the finer lattice's own flow)
+    let mut fresh = solver::build(scene, &opts.backend)?.checkpoint()?;
+    fresh.vel = crate::setup::interpolate_velocity(c.dim, &c.pos, &c.vel, s.spacing(), &fresh.pos)
+        .map_err(|e| anyhow!("--init-from {}: {e}", src.display()))?;
+    fresh.t = c.t;
+    fresh.step = c.step;
+    fresh.crossings = c.crossings;
+    crate::output::prepare_dir(out)?;
+    for f in ["diagnostics.csv", "error_history.csv"] {
+        if src.join(f).exists() {
+            std::fs::copy(src.join(f), out.join(f))
+                .map_err(|e| anyhow!("--init-from: copying {} into {}: {e}", src.join(f).display(), out.display()))?;
+        }
+    }
+    let from = serde_json::json!({
+        "folder": src.display().to_string(),
+        "t": c.t,
+        "step": c.step,
+        "particles": c.id.len(),
+        "resolution": s.particles.resolution,
+        "wall_seconds": meta.wall_s,
+    });
+    let meta = crate::output::checkpoint::RunMeta {
+        scene_toml: toml::to_string(scene)?,
+        output_index: meta.output_index,
+        frames: Vec::new(),
+        wall_s: meta.wall_s,
+        overrides: meta.overrides_then(sets),
+    };
+    Ok((fresh, meta, from))
 }
 
 /// `--checkpoint-every`: a simulated time >= 0 (0 = only on Ctrl-C).
@@ -1401,12 +1528,17 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!("--error-every applies to the cavity cases ({}), not to `{}`", names.join(", "), a.case);
     }
-    if (a.resume || a.checkpoint_every > 0.0) && !one_cavity {
+    if (a.resume || a.checkpoint_every > 0.0 || a.init_from.is_some()) && !one_cavity {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!(
-            "--resume and --checkpoint-every apply to one cavity case without --ladder ({}), not to `{}`",
+            "--resume, --init-from and --checkpoint-every apply to one cavity case without --ladder ({}), not to `{}`",
             names.join(", "),
             a.case
+        );
+    }
+    if a.resume && a.init_from.is_some() {
+        bail!(
+            "give --resume (continue the run in --out) or --init-from DIR (start a new one from DIR's state), not both"
         );
     }
     let cavity_ladder = cavity && !a.ladder.is_empty();
@@ -1487,6 +1619,14 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         opts.overrides = meta.overrides_then(&a.sets);
         opts.resume = Some((c, meta));
     }
+    let mut initialised_from = None;
+    if let Some(src) = &a.init_from {
+        let (c, meta, from) = init_from_other_resolution(src, &out, &scene, &opts, &a.sets)?;
+        resumed_at = Some(c.t);
+        opts.overrides = meta.overrides.clone();
+        opts.resume = Some((c, meta));
+        initialised_from = Some(from);
+    }
     opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));
     let history = if a.error_every != 0.0 {
         cavity::ErrorHistory::check(a.error_every, scene.output_interval())?;
@@ -1533,6 +1673,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         "average_window": cavity::AVERAGE_WINDOW,
         "pass": err.rms_u <= case.bound && err.rms_v <= case.bound,
         "resumed_at": resumed_at,
+        "initialised_from": initialised_from,
         "kinetic_energy": trend,
         "error_history": history.as_ref().map(|h| serde_json::json!({
             "every": h.every,

@@ -234,6 +234,116 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     Ok(*p)
 }
 
+/// Grid sequencing (`sphgpu validate CASE --init-from DIR`): the velocity at each of `targets`
+/// interpolated from another particle set of the same box, `pos` / `vel` (component k of
+/// particle i at `[i * dim + k]`, m and m/s) of smoothing length `h` (m): the Shepard-normalised
+/// kernel sum u(x) = sum_j u_j W(|x - x_j|, h) / sum_j W(|x - x_j|, h) over the source particles
+/// within the support 2h. The sum reproduces a constant field exactly and, where the sources sit
+/// on a full lattice, a linear one too; near a wall it is one-sided, so there it smooths the
+/// boundary layer over 2h of the source. An error names a target with no source in its support.
+pub fn interpolate_velocity(dim: usize, pos: &[f32], vel: &[f32], h: f64, targets: &[f32]) -> Result<Vec<f32>> {
+    use rayon::prelude::*;
+    if !(dim == 2 || dim == 3) || pos.len() != vel.len() || pos.len() % dim != 0 || targets.len() % dim != 0 {
+        bail!("interpolate_velocity: positions and velocities must hold dim = 2 or 3 components per particle");
+    }
+    if pos.is_empty() {
+        bail!("interpolate_velocity: the source holds no particles");
+    }
+    if !(h > 0.0 && h.is_finite()) {
+        bail!("interpolate_velocity: the source's smoothing length must be positive (m), not {h}");
+    }
+    let n = pos.len() / dim;
+    // cells of one support (2h) over the sources' bounding box: the 3^dim cells around a target's
+    // cell hold every source within 2h of it
+    let cell = 2.0 * h;
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in pos.chunks_exact(dim) {
+        for k in 0..dim {
+            lo[k] = lo[k].min(p[k] as f64);
+            hi[k] = hi[k].max(p[k] as f64);
+        }
+    }
+    let mut nc = [1usize; 3];
+    for k in 0..dim {
+        nc[k] = (((hi[k] - lo[k]) / cell).floor() as usize + 1).min(1 << 20);
+    }
+    let cell_of = |x: &[f32], k: usize| -> i64 { ((x[k] as f64 - lo[k]) / cell).floor() as i64 };
+    let flat = |c: [i64; 3]| -> usize { (c[0] as usize) + nc[0] * ((c[1] as usize) + nc[1] * c[2] as usize) };
+    let clamp = |c: i64, k: usize| c.clamp(0, nc[k] as i64 - 1);
+    let mut start = vec![0usize; nc[0] * nc[1] * nc[2] + 1];
+    let key: Vec<usize> = pos
+        .chunks_exact(dim)
+        .map(|p| {
+            let mut c = [0i64; 3];
+            for k in 0..dim {
+                c[k] = clamp(cell_of(p, k), k);
+            }
+            flat(c)
+        })
+        .collect();
+    for &c in &key {
+        start[c + 1] += 1;
+    }
+    for c in 1..start.len() {
+        start[c] += start[c - 1];
+    }
+    let mut fill = start.clone();
+    let mut order = vec![0usize; n];
+    for (i, &c) in key.iter().enumerate() {
+        order[fill[c]] = i;
+        fill[c] += 1;
+    }
+    let a = kernel::norm(dim, h) as f32;
+    let inv_h = (1.0 / h) as f32;
+    let support2 = (cell * cell) as f32;
+    let out: Vec<Result<Vec<f32>>> = targets
+        .par_chunks_exact(dim)
+        .map(|x| {
+            let mut c0 = [0i64; 3];
+            for k in 0..dim {
+                c0[k] = cell_of(x, k);
+            }
+            let (mut sw, mut su) = (0.0f64, [0.0f64; 3]);
+            let reach = |k: usize| if k < dim { -1..=1 } else { 0..=0 };
+            for dz in reach(2) {
+                for dy in reach(1) {
+                    for dx in reach(0) {
+                        let c = [c0[0] + dx, c0[1] + dy, c0[2] + dz];
+                        if (0..dim).any(|k| c[k] < 0 || c[k] >= nc[k] as i64) {
+                            continue;
+                        }
+                        let f = flat(c);
+                        for &j in &order[start[f]..start[f + 1]] {
+                            let p = &pos[j * dim..j * dim + dim];
+                            let r2: f32 = (0..dim).map(|k| (x[k] - p[k]) * (x[k] - p[k])).sum();
+                            if r2 < support2 {
+                                let w = kernel::w(r2, inv_h, a) as f64;
+                                sw += w;
+                                for k in 0..dim {
+                                    su[k] += w * vel[j * dim + k] as f64;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            if !(sw > 0.0) {
+                bail!(
+                    "no source particle within 2h = {cell:.4e} m of the particle at ({}): the source run does not cover this scene's box",
+                    x.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(", ")
+                );
+            }
+            Ok((0..dim).map(|k| (su[k] / sw) as f32).collect())
+        })
+        .collect();
+    let mut v = Vec::with_capacity(targets.len());
+    for r in out {
+        v.extend(r?);
+    }
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -254,5 +364,87 @@ mod tests {
         assert_eq!(p.ncell, [16, 16, 1]);
         assert_eq!(p.wall_vel[3], [1.0, 0.0, 0.0]);
         assert_eq!(p.walls, 0b1111);
+    }
+    /// A lattice of spacing dr over the unit box, at cell centres, and each point's field value.
+    fn lattice(dim: usize, n: usize, f: impl Fn(&[f32]) -> [f32; 3]) -> (Vec<f32>, Vec<f32>) {
+        let dr = 1.0 / n as f32;
+        let (mut pos, mut vel) = (Vec::new(), Vec::new());
+        let nz = if dim == 3 { n } else { 1 };
+        for k in 0..nz {
+            for j in 0..n {
+                for i in 0..n {
+                    let x = [(i as f32 + 0.5) * dr, (j as f32 + 0.5) * dr, (k as f32 + 0.5) * dr];
+                    pos.extend_from_slice(&x[..dim]);
+                    vel.extend_from_slice(&f(&x[..dim])[..dim]);
+                }
+            }
+        }
+        (pos, vel)
+    }
+    #[test]
+    fn interpolation_keeps_a_constant_field_and_a_linear_one_away_from_the_walls() {
+        for dim in [2usize, 3] {
+            let nc = if dim == 2 { 32 } else { 12 };
+            let h = 2.0 / nc as f64;
+            let (pos, vel) = lattice(dim, nc, |_| [0.3, -1.25, 0.5]);
+            let (fine, _) = lattice(dim, 2 * nc + 1, |_| [0.0; 3]);
+            let v = interpolate_velocity(dim, &pos, &vel, h, &fine).unwrap();
+            for (i, u) in v.chunks_exact(dim).enumerate() {
+                for (k, want) in [0.3f32, -1.25, 0.5][..dim].iter().enumerate() {
+                    assert!((u[k] - want).abs() < 1e-5, "dim {dim}, target {i}: {u:?}");
+                }
+            }
+            // a linear field (solid-body rotation about the box centre): exact where the
+            // support lies inside the box, by the lattice's symmetry about each target
+            let rot = |x: &[f32]| [-(x[1] - 0.5), x[0] - 0.5, 0.0];
+            let (pos, vel) = lattice(dim, nc, rot);
+            let v = interpolate_velocity(dim, &pos, &vel, h, &fine).unwrap();
+            let mut inside = 0;
+            for (x, u) in fine.chunks_exact(dim).zip(v.chunks_exact(dim)) {
+                if x.iter().all(|&c| c as f64 > 2.0 * h && (c as f64) < 1.0 - 2.0 * h) {
+                    let w = rot(x);
+                    assert!(
+                        (u[0] - w[0]).abs() < 2e-3 * h as f32 && (u[1] - w[1]).abs() < 2e-3 * h as f32,
+                        "{x:?}: {u:?}"
+                    );
+                    inside += 1;
+                }
+            }
+            assert!(inside > 100, "dim {dim}: {inside} interior targets");
+        }
+    }
+    #[test]
+    fn interpolation_onto_a_finer_lattice_converges_for_a_smooth_field() {
+        // the cavity-like field u = (sin(pi x) cos(pi y), -cos(pi x) sin(pi y)), zero normal
+        // velocity on the walls: the interior error must fall as the source is refined
+        let f = |x: &[f32]| {
+            let (px, py) = (std::f32::consts::PI * x[0], std::f32::consts::PI * x[1]);
+            [px.sin() * py.cos(), -px.cos() * py.sin(), 0.0]
+        };
+        let (fine, _) = lattice(2, 128, |_| [0.0; 3]);
+        let err = |nc: usize| {
+            let (pos, vel) = lattice(2, nc, f);
+            let h = 2.0 / nc as f64;
+            let v = interpolate_velocity(2, &pos, &vel, h, &fine).unwrap();
+            let mut e: f64 = 0.0;
+            for (x, u) in fine.chunks_exact(2).zip(v.chunks_exact(2)) {
+                if x.iter().all(|&c| c > 0.25 && c < 0.75) {
+                    let w = f(x);
+                    e = e.max(((u[0] - w[0]).abs().max((u[1] - w[1]).abs())) as f64);
+                }
+            }
+            e
+        };
+        let (e16, e32) = (err(16), err(32));
+        // the kernel sum smooths at second order: the error falls about 4-fold per halving of h
+        assert!(e16 < 0.05 && e32 < 0.25 * e16 * 1.3, "max interior error {e16:.3e} (16 across), {e32:.3e} (32)");
+    }
+    #[test]
+    fn interpolation_names_a_target_the_source_does_not_cover() {
+        let (pos, vel) = lattice(2, 8, |_| [1.0, 0.0, 0.0]);
+        let e = interpolate_velocity(2, &pos, &vel, 0.25, &[5.0, 5.0]).unwrap_err().to_string();
+        assert!(e.contains("no source particle") && e.contains("5.0000, 5.0000"), "{e}");
+        assert!(interpolate_velocity(2, &pos, &vel[..4], 0.25, &[0.5, 0.5]).is_err());
+        assert!(interpolate_velocity(2, &pos, &vel, 0.0, &[0.5, 0.5]).is_err());
     }
 }

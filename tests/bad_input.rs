@@ -249,7 +249,15 @@ const CLI_CASES: &[CliCase] = &[
     ),
     cli(
         &["validate", "droplet", "--resume", "--backend", "cpu", "-q", "--out", "{out}"],
-        &["--resume and --checkpoint-every apply to one cavity case without --ladder (cavity-re100, "],
+        &["--resume, --init-from and --checkpoint-every apply to one cavity case without --ladder (cavity-re100, "],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--init-from", "{out}", "--backend", "cpu", "-q", "--out", "{out}/new"],
+        &["--init-from: no checkpoint in ", " (a validation writes one with --checkpoint-every, or on Ctrl-C)"],
+    ),
+    cli(
+        &["validate", "cavity-re100", "--resume", "--init-from", "{out}", "--backend", "cpu", "-q", "--out", "{out}"],
+        &["give --resume (continue the run in --out) or --init-from DIR (start a new one from DIR's state), not both"],
     ),
     cli(
         &["validate", "cavity-re100", "--checkpoint-every=-1", "--backend", "cpu", "-q", "--out", "{out}"],

@@ -569,3 +569,87 @@ fn an_interrupted_droplet_validation_keeps_its_history() {
     assert!(data[1..].iter().all(|r| (r[0] / r[1] - t_lamb).abs() < 1e-6 * t_lamb), "T_Lamb column");
     assert!((data[1][1] - 0.02).abs() < 1e-6, "first sample at {} T_Lamb", data[1][1]);
 }
+
+/// `validate cavity-* --init-from DIR` (grid sequencing): a 24 x 24 validation started from a
+/// 16 x 16 one's checkpoint at t = 2 s goes on from that time and step, keeps the coarse run's
+/// diagnostics and error-history rows before it, and starts from the coarse flow: its first
+/// output (0.1 s on) holds within 5% of the coarse run's last kinetic energy (measured +2.7%),
+/// where the same lattice started from rest holds 16% of it. A source whose other settings
+/// differ is refused with the key named, and so is the source's own folder as --out.
+#[test]
+fn validate_init_from_continues_a_coarser_run_on_a_finer_lattice() {
+    let tmp = TempDir::new("validate-init-from");
+    let (coarse, fine) = (tmp.path().join("coarse"), tmp.path().join("fine"));
+    let with = |extra: &[&str], out: &Path| -> Output {
+        let mut args: Vec<String> =
+            ["validate", "cavity-re100", "--backend", "cpu", "-q", "--set", "time.steady_tol=0"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args.extend(["--out".into(), out.display().to_string()]);
+        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        sphgpu(&refs)
+    };
+    let fine_sets =
+        ["--set", "particles.resolution=24", "--set", "time.t_end=4", "--error-every", "1", "--checkpoint-every", "1"];
+    with(
+        &["--set", "particles.resolution=16", "--set", "time.t_end=2", "--checkpoint-every", "1", "--error-every", "1"],
+        &coarse,
+    );
+    assert!(coarse.join("checkpoint.bin").exists(), "the coarse run leaves a checkpoint");
+    let o = with(&[&fine_sets[..], &["--init-from", coarse.to_str().unwrap()]].concat(), &fine);
+    assert!(fine.join("validation.json").exists(), "{o:?}");
+    let rec: serde_json::Value = serde_json::from_str(&read(&fine.join("validation.json"))).unwrap();
+    let from = &rec["initialised_from"];
+    assert_eq!(
+        (from["resolution"].as_u64(), from["particles"].as_u64(), from["t"].as_f64()),
+        (Some(16), Some(256), Some(2.0)),
+        "{from}"
+    );
+    assert_eq!(rec["resumed_at"], serde_json::json!(2.0));
+    assert_eq!(rec["particles"], serde_json::json!(576));
+    let table = |d: &Path| -> Vec<Vec<f64>> {
+        read(&d.join("diagnostics.csv"))
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.trim().parse::<f64>().unwrap()).collect())
+            .collect()
+    };
+    let (dc, df) = (table(&coarse), table(&fine));
+    let head: Vec<String> =
+        read(&fine.join("diagnostics.csv")).lines().next().unwrap().split(',').map(str::to_string).collect();
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap_or_else(|| panic!("{name} in {head:?}"));
+    let (t, e, n, step) = (col("t"), col("kinetic_energy"), col("particles"), col("step"));
+    // the rows to t = 2 are the coarse run's (wall clock aside); then the finer lattice
+    assert_eq!(df.len(), 41, "outputs 0, 0.1, ..., 4 s");
+    for (a, b) in dc.iter().zip(&df[..21]) {
+        assert_eq!((a[t], a[e], a[n], a[step]), (b[t], b[e], b[n], b[step]));
+    }
+    assert!(df[21..].iter().all(|r| r[n] == 576.0 && r[step] > dc[20][step]));
+    let ratio = df[21][e] / dc[20][e];
+    assert!((ratio - 1.0).abs() < 0.05, "energy 0.1 s after the switch: {ratio} of the coarse run's last");
+    let hist = read(&fine.join("error_history.csv"));
+    let coarse_hist = read(&coarse.join("error_history.csv"));
+    assert_eq!(hist.lines().count(), 5, "{hist}");
+    assert_eq!(hist.lines().take(3).collect::<Vec<_>>(), coarse_hist.lines().take(3).collect::<Vec<_>>());
+    // the same lattice from rest, 0.1 s in: almost no energy yet
+    let rest = tmp.path().join("rest");
+    with(&["--set", "particles.resolution=24", "--set", "time.t_end=0.1"], &rest);
+    let dr = table(&rest);
+    assert!(dr[1][e] < 0.25 * dc[20][e], "from rest: {} against {}", dr[1][e], dc[20][e]);
+    // refused: other settings than the resolution and end time, and the source's own folder
+    let other = tmp.path().join("other");
+    let o = with(
+        &[&fine_sets[..], &["--set", "particles.shifting=6", "--init-from", coarse.to_str().unwrap()]].concat(),
+        &other,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("particles.shifting: 0.0 there, 6.0 here"), "{err}");
+    let o = with(&[&fine_sets[..], &["--init-from", coarse.to_str().unwrap()]].concat(), &coarse);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("give the new run its own --out"), "{err}");
+    let o = with(&[&fine_sets[..], &["--init-from", coarse.to_str().unwrap()]].concat(), &fine);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("already holds a run's checkpoint"), "{err}");
+}
