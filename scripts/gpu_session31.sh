@@ -45,7 +45,10 @@ BUDGET=${BUDGET:-585}
 RES=${RES:-512}
 PT=${PT:-100}
 STOPS=${STOPS:-170 250}
-N=re10k-long-$RES-pt$PT
+# INIT_FROM=DIR: a fresh run starts from DIR's checkpoint (a run of the same scene at another
+# resolution; `validate --init-from`, grid sequencing) instead of from rest; TAG names the run
+# folder (default long; e.g. TAG=seq for such a run)
+N=re10k-${TAG:-long}-$RES-pt$PT
 D=/tmp/$N
 nvidia-smi --query-gpu=name,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$L"
 # the later of two checkpoints: the carried one (.gpu/$N) or one a previous call left in $D on a
@@ -67,6 +70,9 @@ for T in $STOPS; do
   say "== Re 10000, $RES^2, transport pressure $PT Pa, to $T L/U"
   if [ -f "$D/checkpoint.bin" ]; then
     timeout -s INT "$(left)" $S validate $V --resume --set time.t_end="$T" 2>&1 | tail -6 | tee -a "$L"
+  elif [ -n "${INIT_FROM:-}" ]; then
+    say "starting from $INIT_FROM (t = $(last_t "$INIT_FROM"))"
+    timeout -s INT "$(left)" $S validate $V $P --init-from "$INIT_FROM" --set time.t_end="$T" 2>&1 | tail -6 | tee -a "$L"
   else
     timeout -s INT "$(left)" $S validate $V $P --set time.t_end="$T" 2>&1 | tail -6 | tee -a "$L"
   fi

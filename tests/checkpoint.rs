@@ -210,3 +210,23 @@ fn gpu_out_of_memory_names_the_particle_count_that_fits() {
         "{err}\nexpected: {need} ... {fits}"
     );
 }
+
+/// A checkpointing run that the steady-state test stops leaves its checkpoint at the stop, not
+/// at the last multiple of --checkpoint-every before it: the steady state is what one resumes or
+/// refines from (`validate --init-from`).
+#[test]
+fn a_run_stopped_as_steady_leaves_its_checkpoint_at_the_stop() {
+    let Some(b) = common::backend(BackendChoice::Cpu) else { return };
+    let dir = tmp("steady-stop");
+    let sc = scene(20.0, &["particles.resolution=16", "time.steady_tol=0.05"]);
+    let opts =
+        RunOptions { out_dir: Some(dir.clone()), backend: b, quiet: true, checkpoint_every: 5.0, ..Default::default() };
+    let r = solver::run(&sc, &opts).unwrap();
+    assert!(r.summary.steady_state_reached, "{}", r.summary.stop_reason);
+    let t = r.summary.t_end;
+    assert!(t < 5.0, "stopped at {t} s, before the first checkpoint time (5 s)");
+    let (c, meta) = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    assert!((c.t - t).abs() < 1e-9 && c.step == r.summary.total_steps, "checkpoint at {} s, step {}", c.t, c.step);
+    assert_eq!(meta.output_index, (t / sc.output_interval()).round() as usize);
+    let _ = std::fs::remove_dir_all(dir);
+}

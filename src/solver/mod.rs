@@ -498,7 +498,8 @@ pub fn run_observed(
         if last_good.is_some() {
             last_good = Some((be.checkpoint()?, k, frames.clone(), wall_now()));
         }
-        if (k - k0) % ck_every == 0 || (k == n_out && ck_every != usize::MAX) {
+        let saved = (k - k0) % ck_every == 0 || (k == n_out && ck_every != usize::MAX);
+        if saved {
             save_checkpoint(&mut be, k, &frames, wall_now())?;
         }
         if let Some(l) = &mut log {
@@ -510,6 +511,10 @@ pub fn run_observed(
             b.set_message(format!("{:.4}/{:.4} s, {:.0} steps/s", d.t, t_end, sps));
         }
         if let Some(why) = steady_state(scene, &history) {
+            // a checkpointing run leaves its steady state to resume or refine from
+            if !saved && ck_every != usize::MAX {
+                save_checkpoint(&mut be, k, &frames, wall_now())?;
+            }
             steady = true;
             stop_reason = why;
             break;
