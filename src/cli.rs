@@ -510,14 +510,23 @@ fn backend_options(c: &CommonArgs, profile: bool) -> Result<BackendOptions> {
     })
 }
 
-/// Ctrl-C (SIGINT): the run loop writes a checkpoint and stops; a second Ctrl-C is the default kill.
+/// Ctrl-C (SIGINT): the run loop writes a checkpoint and stops; a second Ctrl-C more than
+/// [`SIGINT_REPEAT`] after the first is the default kill. One within it is the same interrupt:
+/// `timeout -s INT` sends SIGINT to the run and then to its process group, and the two arrive
+/// apart unless they merge.
 fn on_interrupt_checkpoint() {
     let _ = ctrlc::set_handler(|| {
-        if solver::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+        static FIRST: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+        let first = *FIRST.get_or_init(std::time::Instant::now);
+        if solver::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) && first.elapsed() > SIGINT_REPEAT {
             std::process::exit(130);
         }
     });
 }
+
+/// How soon after the first a second SIGINT still counts as the same one (see
+/// [`on_interrupt_checkpoint`]).
+const SIGINT_REPEAT: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// The checkpoint in `dir` and the scene it carries (before any --set).
 fn read_resume(

@@ -134,6 +134,37 @@ fn cli_resume_and_ctrl_c() {
     let _ = std::fs::remove_dir_all(dir2);
 }
 
+/// `timeout -s INT` sends SIGINT twice, to the run and then to its process group (coreutils
+/// 9.1, seen with strace); unless the two happen to merge, the second used to be taken for a
+/// second Ctrl-C and killed the run before it wrote its checkpoint (a 512^2 CPU resume lost its
+/// stop this way). Two SIGINTs 20 ms apart, as such a pair when the first is handled at once,
+/// must still leave the checkpoint and exit with 130. At 128^2 the run checks for Ctrl-C every
+/// 200 steps, some 0.3-0.5 s on two cores, so the second signal comes while it is still stepping.
+#[test]
+fn two_sigints_in_a_row_as_timeout_sends_them_still_leave_a_checkpoint() {
+    let exe = common::sphgpu_exe();
+    let dir = tmp("double-sigint");
+    let child = Command::new(exe.as_str())
+        .args(["run", "--t-end", "100", "--out", dir.to_str().unwrap()])
+        .args(["--backend", "cpu", "-q", "--set", "particles.resolution=128", "--set", "output.vtk=false"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    for _ in 0..2 {
+        let _ = Command::new("kill").args(["-INT", &pid]).status();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "stderr: {err}");
+    assert!(err.contains("checkpoint written to"), "stderr: {err}");
+    let (c, _) = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    assert!(c.t > 0.0 && c.step > 0);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 /// A checkpoint of an older build holds no wall time (wall_s = 0): the resumed run's total then
 /// starts from the last wall_s of its diagnostics.csv at or before the checkpoint.
 #[test]
