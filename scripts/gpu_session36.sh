@@ -8,6 +8,9 @@
 # machine carry the unpacked folders in .gpu/. Binaries from scripts/gpu_stage.sh in .gpu/.
 # R1 / R2 (default 256 / 512): the two resolutions, e.g. R1=16 R2=24 BACKEND=cpu EXTRA="--set
 # time.steady_tol=2e-2" for a dry run off the GPU machine.
+# Session 27 (H100) ran it: 256^2 steady at 700.9 L/U (call 1, BUDGET=585), then 512^2 from it to
+# 844.0 L/U (call 2 on the warm machine, BUDGET=465); the 512^2 run goes on from its committed
+# restart point with scripts/gpu_session37.sh.
 set -u -o pipefail
 T0=$(date +%s)
 BUDGET=${BUDGET:-585}

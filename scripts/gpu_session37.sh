@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The next device call for the Re 10000 steady state at 512^2 (BUDGET s, default 585): resume the
+# grid-sequenced 512^2 run (started by session 27 from the 256^2 steady state at 700.9 L/U,
+# `validate --init-from`) from its checkpoint at 844.0 L/U, which is committed as
+# docs/results/restart/re10k-seq-512-pt100-t844.tar.xz (device files do not outlast a session,
+# so the restart point travels in git), with stops every 100 L/U until the steady-state test
+# stops it. The energy fit of docs/validation.md (an estimate) puts that stop near 880-1010 L/U,
+# 40-170 L/U on, 2-8 minutes at the 2.9 s per L/U measured on an H100. A second call on the same
+# warm machine carries on from the checkpoint the first left in /tmp; a call on a fresh machine
+# after one that ran should carry the unpacked folder from its tgz in .gpu/ (it is later than the
+# committed one). Binaries: .gpu/sphgpu from scripts/gpu_stage.sh (or just cargo build --release
+# and copy target/release/sphgpu there), carried with carry [".gpu"].
+set -u -o pipefail
+N=re10k-seq-512-pt100
+TAR=docs/results/restart/$N-t844.tar.xz
+if [ ! -f ".gpu/$N/checkpoint.bin" ]; then
+  mkdir -p .gpu
+  tar xJf "$TAR" -C .gpu 2>/dev/null ||
+    python3 -c "import tarfile,sys; tarfile.open(sys.argv[1]).extractall(sys.argv[2])" "$TAR" .gpu ||
+    { echo "cannot unpack $TAR"; exit 1; }
+fi
+RES=512 TAG=seq STOPS="${STOPS:-900 1000 1100 1200 1300}" BUDGET=${BUDGET:-585} \
+  bash "$(dirname "$0")/gpu_session31.sh" 2>&1 | grep -v "^-\|^d\|^total"
