@@ -10,8 +10,9 @@ L="$OUT/${LOG:-log.txt}"
 T0=$(date +%s)
 say() { echo "[$(( $(date +%s) - T0 ))s] $*" | tee -a "$L"; }
 # one line per run folder: backend, particles, steps, ms/step, M particle-steps/s, GPU bytes/particle
+# (the buffers by construction, and the driver's figure, which is rounded to 32 MiB below ~1M particles)
 # and where the wall time went (summary.json's wall_split, since session 13)
-summ() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]+'/summary.json'));print(sys.argv[2],d['backend']['kind'],'N',d['particles'],'steps',d['steps'],'ms/step %.4f'%d['ms_per_step'],'Mps %.1f'%(d['particle_steps_per_second']/1e6),'B/p %.1f'%(d['memory_bytes']/d['particles']),*(['wall: stepping %.2f checks %.2f outputs %.2f s'%tuple(d['wall_split'][k] for k in ('advance_s','checks_s','outputs_s'))] if 'wall_split' in d else []))" "$1" "$2"; }
+summ() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]+'/summary.json'));print(sys.argv[2],d['backend']['kind'],'N',d['particles'],'steps',d['steps'],'ms/step %.4f'%d['ms_per_step'],'Mps %.1f'%(d['particle_steps_per_second']/1e6),'B/p %.1f (driver %.1f)'%(d.get('memory_allocated_bytes',d['memory_bytes'])/d['particles'],d['memory_bytes']/d['particles']),*(['wall: stepping %.2f checks %.2f outputs %.2f s'%tuple(d['wall_split'][k] for k in ('advance_s','checks_s','outputs_s'))] if 'wall_split' in d else []))" "$1" "$2"; }
 # one line per mpi-run folder: ranks, particles, steps, ms/step, and per rank compute, exchange and halo
 msumm() { python3 -c "
 import json,sys

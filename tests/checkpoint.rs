@@ -191,6 +191,36 @@ fn an_older_checkpoint_takes_the_earlier_wall_time_from_diagnostics() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// summary.json's two memory figures: `memory_allocated_bytes`, the buffers by construction
+/// (on the GPU the sum of `device_bytes`, which the driver's figure rounds up to its allocation
+/// granularity and so never undercuts), and `memory_bytes`, the backend's own figure (on the
+/// CPU the same sum).
+#[test]
+fn the_summary_gives_the_allocated_bytes_beside_the_backend_figure() {
+    for choice in [BackendChoice::Cpu, BackendChoice::Cuda] {
+        let Some(b) = common::backend(choice) else { continue };
+        let sc = scene(0.01, &[]);
+        let s = solver::run(&sc, &RunOptions { backend: b, quiet: true, ..Default::default() }).unwrap().summary;
+        let n = s.particles as usize;
+        assert_eq!(n, 576);
+        match choice {
+            BackendChoice::Cuda => {
+                let p = sphgpu::setup::params(&sc, n).unwrap();
+                assert_eq!(s.memory_allocated_bytes, sphgpu::backend::cuda::device_bytes(&p, n, 2).0);
+                assert!(
+                    s.memory_bytes >= s.memory_allocated_bytes,
+                    "driver figure {} below the buffers' {}",
+                    s.memory_bytes,
+                    s.memory_allocated_bytes
+                );
+            }
+            _ => assert_eq!(s.memory_allocated_bytes, s.memory_bytes),
+        }
+        // tens of bytes a particle and the cell tables: not nothing, and well under 10 kB
+        assert!(s.memory_allocated_bytes > 40 * n as u64 && s.memory_allocated_bytes < 10_000 * n as u64);
+    }
+}
+
 #[test]
 fn device_memory_is_80_bytes_a_particle_plus_8_a_cell_in_2d() {
     // the sum behind the out-of-memory check (and the driver figure of docs/performance.md)

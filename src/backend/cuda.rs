@@ -1412,6 +1412,9 @@ impl Backend for Cuda {
     fn memory_bytes(&self) -> u64 {
         self.memory
     }
+    fn allocated_bytes(&self) -> u64 {
+        device_bytes(&self.p, self.cap, self.dim).0
+    }
     /// A new particle set in place (MPI ranks: own + halo particles each step): the buffers
     /// are reused while the set fits and grown by a quarter beyond it; the step graphs, which
     /// bake in the count and the buffers, are dropped.

@@ -258,8 +258,16 @@ pub trait Backend {
     fn diagnostics(&mut self) -> Result<Diagnostics>;
     /// Per-stage timers.
     fn counters(&self) -> Counters;
-    /// Bytes of particle and grid storage held by the backend.
+    /// Bytes of particle and grid storage held by the backend. On the GPU the driver's figure
+    /// (free memory before and after the allocation), which is rounded to the driver's
+    /// allocation granularity: 32 MiB for both 65,536 and 262,144 particles on an H100, so
+    /// meaningful per particle only from about a million particles (see [`Self::allocated_bytes`]).
     fn memory_bytes(&self) -> u64;
+    /// Bytes of the buffers the backend allocated, by construction (exact at any size; on the
+    /// CPU the same as [`Self::memory_bytes`]).
+    fn allocated_bytes(&self) -> u64 {
+        self.memory_bytes()
+    }
     /// Everything needed to continue the run exactly: the integrator state in the current order.
     fn checkpoint(&mut self) -> Result<Checkpoint>;
     /// Continue from a checkpoint of a backend built for the same scene.

@@ -19,7 +19,11 @@ pub struct RunSummary {
     pub total_wall_seconds: f64,
     pub ms_per_step: f64,
     pub particle_steps_per_second: f64,
+    /// `Backend::memory_bytes`: on the GPU the driver's figure, rounded to its allocation
+    /// granularity (32 MiB below about a million particles).
     pub memory_bytes: u64,
+    /// `Backend::allocated_bytes`: the buffers by construction, exact at any size.
+    pub memory_allocated_bytes: u64,
     pub steady_state_reached: bool,
     pub stop_reason: String,
     pub final_diagnostics: Diagnostics,

@@ -543,6 +543,7 @@ pub fn run_observed(
         ms_per_step: 1e3 * wall / steps.max(1) as f64,
         particle_steps_per_second: last_d.particles as f64 * steps as f64 / wall.max(1e-12),
         memory_bytes: be.memory_bytes(),
+        memory_allocated_bytes: be.allocated_bytes(),
         steady_state_reached: steady,
         stop_reason,
         final_diagnostics: last_d,
