@@ -146,9 +146,11 @@ pub struct RunArgs {
     /// Print per-stage timers at the end.
     #[arg(short, long)]
     pub verbose: bool,
-    /// Write DIR/checkpoint.bin every SECONDS of simulated time (at output times); Ctrl-C always writes one.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
-    pub checkpoint_every: f64,
+    /// Write DIR/checkpoint.bin every SECONDS of simulated time (at output times; 0 = none);
+    /// Ctrl-C always writes one. A resumed run keeps the interval it was started with unless
+    /// given another.
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<f64>,
     /// Continue the run whose checkpoint is in DIR (its scene, with --set/--t-end applied), writing into DIR.
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
@@ -216,16 +218,18 @@ pub struct ValidateArgs {
     #[arg(short, long)]
     pub quiet: bool,
     /// A single cavity case: write OUT/checkpoint.bin every SECONDS of simulated time (at output
-    /// times); Ctrl-C (SIGINT) always writes one.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
-    pub checkpoint_every: f64,
+    /// times; 0 = none); Ctrl-C (SIGINT) always writes one. A resumed validation keeps the
+    /// interval it was started with unless given another.
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint_every: Option<f64>,
     /// Cavity cases: compare with the reference every SECONDS of simulated time during the run
     /// too (each row from the profiles averaged over the 1 s before it, as the final
     /// comparison), into OUT/error_history.csv and error_history.png: how the error falls while
     /// the flow spins up. At least 1 s and a multiple of output.interval; 0 = off. A resumed
-    /// validation keeps the rows up to its checkpoint and appends.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
-    pub error_every: f64,
+    /// validation keeps the rows up to its checkpoint and appends, at the interval it was
+    /// started with unless given another.
+    #[arg(long, value_name = "SECONDS")]
+    pub error_every: Option<f64>,
     /// A single cavity case: continue the validation whose checkpoint is in the output folder
     /// (--out), with --set applied on top of its scene (e.g. a later time.t_end), and compare at
     /// its end.
@@ -650,6 +654,7 @@ fn init_from_other_resolution(
         frames: Vec::new(),
         wall_s: meta.wall_s,
         overrides: meta.overrides_then(sets),
+        ..Default::default()
     };
     Ok((fresh, meta, from))
 }
@@ -674,7 +679,14 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         (Some(p), None) => Scene::load(p)?,
         (None, None) => Scene::default_cavity(),
     };
-    check_checkpoint_every(a.checkpoint_every)?;
+    let checkpoint_every = a
+        .checkpoint_every
+        .or_else(|| resume.as_ref().map(|(_, m)| m.checkpoint_every).filter(|&s| s > 0.0))
+        .unwrap_or(0.0);
+    check_checkpoint_every(checkpoint_every)?;
+    if a.checkpoint_every.is_none() && checkpoint_every > 0.0 && !a.quiet {
+        eprintln!("sphgpu: resuming with --checkpoint-every {checkpoint_every}, as the run was started (give another to change it)");
+    }
     let sets = a.input.overrides();
     let scene = base.with_overrides(&sets)?;
     // a resumed run's checkpoint names the overrides that made its scene; this call's follow
@@ -690,10 +702,11 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         backend: backend_options(&a.common, a.verbose)?,
         quiet: a.quiet,
         verbose: a.verbose,
-        checkpoint_every: a.checkpoint_every,
+        checkpoint_every,
         resume,
         continue_with: None,
         overrides,
+        error_every: 0.0,
     };
     solver::run(&scene, &opts)?;
     Ok(())
@@ -1530,14 +1543,14 @@ fn write_record(
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
-    check_checkpoint_every(a.checkpoint_every)?;
+    check_checkpoint_every(a.checkpoint_every.unwrap_or(0.0))?;
     let cavity = CASES.iter().any(|c| c.name == a.case);
     let one_cavity = a.ladder.is_empty() && cavity;
-    if a.error_every != 0.0 && !cavity {
+    if a.error_every.unwrap_or(0.0) != 0.0 && !cavity {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!("--error-every applies to the cavity cases ({}), not to `{}`", names.join(", "), a.case);
     }
-    if (a.resume || a.checkpoint_every > 0.0 || a.init_from.is_some()) && !one_cavity {
+    if (a.resume || a.checkpoint_every.unwrap_or(0.0) > 0.0 || a.init_from.is_some()) && !one_cavity {
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!(
             "--resume, --init-from and --checkpoint-every apply to one cavity case without --ladder ({}), not to `{}`",
@@ -1591,7 +1604,8 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         scene.name = case.name.into();
     }
     let (out, mut opts) = validation_run(&a, case.name)?;
-    opts.checkpoint_every = a.checkpoint_every;
+    opts.checkpoint_every = a.checkpoint_every.unwrap_or(0.0);
+    let mut error_every = a.error_every.unwrap_or(0.0);
     let mut resumed_at = None;
     if a.resume {
         let path = out.join("checkpoint.bin");
@@ -1625,6 +1639,19 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         }
         resumed_at = Some(c.t);
         scene = s;
+        // the intervals the run was started with, unless given anew
+        let mut kept = Vec::new();
+        if a.checkpoint_every.is_none() && meta.checkpoint_every > 0.0 {
+            opts.checkpoint_every = meta.checkpoint_every;
+            kept.push(format!("--checkpoint-every {}", meta.checkpoint_every));
+        }
+        if a.error_every.is_none() && meta.error_every > 0.0 {
+            error_every = meta.error_every;
+            kept.push(format!("--error-every {}", meta.error_every));
+        }
+        if !kept.is_empty() && !a.quiet {
+            eprintln!("sphgpu: resuming with {}, as the run was started (give others to change them)", kept.join(" "));
+        }
         opts.overrides = meta.overrides_then(&a.sets);
         opts.resume = Some((c, meta));
     }
@@ -1637,9 +1664,10 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         initialised_from = Some(from);
     }
     opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));
-    let history = if a.error_every != 0.0 {
-        cavity::ErrorHistory::check(a.error_every, scene.output_interval())?;
-        Some(cavity::ErrorHistory { every: a.error_every, path: out.join("error_history.csv"), resumed_at })
+    opts.error_every = error_every;
+    let history = if error_every != 0.0 {
+        cavity::ErrorHistory::check(error_every, scene.output_interval())?;
+        Some(cavity::ErrorHistory { every: error_every, path: out.join("error_history.csv"), resumed_at })
     } else {
         None
     };

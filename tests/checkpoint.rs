@@ -114,6 +114,14 @@ fn cli_resume_and_ctrl_c() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert!((summary["t_end"].as_f64().unwrap() - 0.3).abs() < 1e-9, "{summary}");
+    // the resumed run kept --checkpoint-every 0.1: its checkpoint is at its end, not at 0.2
+    let (c, m) = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    assert!(
+        (c.t - 0.3).abs() < 1e-9 && m.checkpoint_every == 0.1,
+        "checkpoint at t = {}, every {}",
+        c.t,
+        m.checkpoint_every
+    );
     // Ctrl-C: a long run, interrupted, leaves a checkpoint and exits with 130
     let dir2 = tmp("sigint");
     let child = Command::new(exe)

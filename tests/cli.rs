@@ -653,3 +653,50 @@ fn validate_init_from_continues_a_coarser_run_on_a_finer_lattice() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("already holds a run's checkpoint"), "{err}");
 }
+
+/// A resumed validation keeps the --checkpoint-every and --error-every it was started with
+/// (they are in its checkpoint), unless given anew: before, a bare `--resume` (the command the
+/// interrupt message names) went on without either, silently ending the error history.
+#[test]
+fn a_resumed_validation_keeps_its_checkpoint_and_error_intervals() {
+    let tmp = TempDir::new("resume-keeps-intervals");
+    let d = tmp.path().join("v");
+    let base = ["validate", "cavity-re100", "--backend", "cpu", "--set", "time.steady_tol=0"];
+    let out = ["--out", d.to_str().unwrap()];
+    // 16^2 is far from Re 100's bound: the validation runs to its end and exits 1
+    let call = |extra: &[&str]| -> Output {
+        let o = sphgpu(&[&base[..], extra, &out[..]].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.code() == Some(1) && err.contains("RMS error above the bound"), "{extra:?}: {o:?}");
+        o
+    };
+    call(&[
+        "-q",
+        "--set",
+        "particles.resolution=16",
+        "--set",
+        "time.t_end=2",
+        "--checkpoint-every",
+        "1",
+        "--error-every",
+        "1",
+    ]);
+    let o = call(&["--resume", "--set", "time.t_end=4"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("resuming with --checkpoint-every 1 --error-every 1"), "stderr: {err}");
+    let rows = |f: &str| -> Vec<f64> {
+        read(&d.join(f)).lines().skip(1).map(|l| l.split(',').next().unwrap().parse::<f64>().unwrap()).collect()
+    };
+    assert_eq!(rows("error_history.csv"), [1.0, 2.0, 3.0, 4.0]);
+    let (c, m) = sphgpu::output::checkpoint::read(&d.join("checkpoint.bin")).unwrap();
+    // a run that checkpoints writes one at its end too; without the kept interval it would
+    // have written none, and the checkpoint would still be the one at t = 2
+    assert!((c.t - 4.0).abs() < 1e-9, "the checkpoint interval kept: last checkpoint at t = {}", c.t);
+    assert_eq!((m.checkpoint_every, m.error_every), (1.0, 1.0));
+    // given anew, 0 turns the error history off: no rows after t = 4
+    call(&["-q", "--resume", "--set", "time.t_end=5.5", "--error-every", "0"]);
+    assert_eq!(rows("error_history.csv"), [1.0, 2.0, 3.0, 4.0]);
+    let (c, m) = sphgpu::output::checkpoint::read(&d.join("checkpoint.bin")).unwrap();
+    assert!((c.t - 5.5).abs() < 1e-9, "checkpoint at t = {}", c.t);
+    assert_eq!((m.checkpoint_every, m.error_every), (1.0, 0.0));
+}

@@ -33,6 +33,12 @@ pub struct RunMeta {
     /// builds; the scene above holds their effect either way).
     #[serde(default)]
     pub overrides: Vec<String>,
+    /// The run's `--checkpoint-every` and (validations) `--error-every` intervals (s; 0 = off,
+    /// and in files of older builds), which a resumed run keeps unless it is given others.
+    #[serde(default)]
+    pub checkpoint_every: f64,
+    #[serde(default)]
+    pub error_every: f64,
 }
 
 impl RunMeta {

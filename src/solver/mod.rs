@@ -42,6 +42,9 @@ pub struct RunOptions {
     /// The `--set` overrides that made the scene (a resumed run: its checkpoint's, then this
     /// call's), kept in checkpoints so a resumed run's record names all of them.
     pub overrides: Vec<String>,
+    /// A validation's `--error-every` (s; 0 = none): not used by the run loop, kept in its
+    /// checkpoints so that a resumed validation goes on writing its error history.
+    pub error_every: f64,
 }
 
 /// Progress lines for a run whose stderr is not a terminal: one at the first output time that
@@ -361,6 +364,8 @@ pub fn run_observed(
         frames: frames.to_vec(),
         wall_s,
         overrides: opts.overrides.clone(),
+        checkpoint_every: opts.checkpoint_every,
+        error_every: opts.error_every,
     };
     let save_checkpoint =
         |be: &mut Box<dyn Backend>, k: usize, frames: &[(f64, String)], wall_s: f64| -> Result<Option<PathBuf>> {
