@@ -13,18 +13,22 @@ import sys
 COLUMNS = ["t", "kinetic_energy", "max_density_dev", "min_neighbours"]
 
 
-def write_every_second(diagnostics, out, keep_last=False):
-    """Write the history; return (rows written, the run's last t)."""
+def write_every_second(diagnostics, out, keep_last=False, after=None, extra=()):
+    """Write the history; return (rows written, the run's last t). `after`: only the rows
+    after that time (s); `extra`: more diagnostics columns after COLUMNS."""
     diag = list(csv.DictReader(open(diagnostics)))
+    if after is not None:
+        diag = [r for r in diag if float(r["t"]) > after + 1e-9]
     if not diag:
-        sys.exit(f"{diagnostics} has no rows")
+        sys.exit(f"{diagnostics} has no rows" + (f" after t = {after}" if after is not None else ""))
     rows = [r for r in diag if abs(float(r["t"]) - round(float(r["t"]))) < 1e-6]
     if keep_last and (not rows or rows[-1] is not diag[-1]):
         rows.append(diag[-1])
+    columns = COLUMNS + list(extra)
     with open(out, "w") as f:
-        f.write(",".join(COLUMNS) + "\n")
+        f.write(",".join(columns) + "\n")
         for r in rows:
-            f.write(",".join(r[c] for c in COLUMNS) + "\n")
+            f.write(",".join(r[c] for c in columns) + "\n")
     return len(rows), float(diag[-1]["t"])
 
 

@@ -2,7 +2,9 @@
 # CUDA libraries, the GPU-test switches, the staged binary, a timestamped logger and a run summary.
 # Callers may set LOG (file name under $OUT, default log.txt) before sourcing.
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"/v
-NVRTC_DIR=$(dirname "$(find / -name 'libnvrtc.so*' -not -path '*/proc/*' 2>/dev/null | head -1)")
+# (searched once: a script that sources this and then runs another that does passes it on)
+NVRTC_DIR=${NVRTC_DIR:-$(dirname "$(find / -name 'libnvrtc.so*' -not -path '*/proc/*' 2>/dev/null | head -1)")}
+export NVRTC_DIR
 export LD_LIBRARY_PATH="$NVRTC_DIR:/usr/local/cuda/lib64:${LD_LIBRARY_PATH:-}"
 export SPHGPU_REQUIRE_GPU=1 SPHGPU_REQUIRE_NVRTC=1 SPHGPU_EXE=.gpu/sphgpu
 S=.gpu/sphgpu

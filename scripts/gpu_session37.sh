@@ -11,7 +11,7 @@
 # committed one). Binaries: .gpu/sphgpu from scripts/gpu_stage.sh (or just cargo build --release
 # and copy target/release/sphgpu there), carried with carry [".gpu"].
 set -u -o pipefail
-T0=$(date +%s)
+START=$(date +%s) # (gpu_env.sh, sourced below, sets its own T0)
 N=re10k-seq-512-pt100
 TAR=docs/results/restart/$N-t844.tar.xz
 if [ ! -f ".gpu/$N/checkpoint.bin" ]; then
@@ -22,9 +22,9 @@ if [ ! -f ".gpu/$N/checkpoint.bin" ]; then
 fi
 # first, seconds: the GPU half of the summary's memory figures, new in session 27 and not yet run
 # on a GPU (the test executable from scripts/gpu_stage.sh, when staged)
+LOG=log-37.txt . "$(dirname "$0")/gpu_env.sh" # NVRTC_DIR found once, for gpu_session31.sh too
 if [ -x .gpu/checkpoint ]; then
-  (LOG=log-37.txt . "$(dirname "$0")/gpu_env.sh"
-   .gpu/checkpoint --test-threads 1 the_summary_gives_the_allocated_bytes 2>&1 | grep -E "^test |test result" | tee -a "$L")
+  .gpu/checkpoint --test-threads 1 the_summary_gives_the_allocated_bytes 2>&1 | grep -E "^test |test result" | tee -a "$L"
 fi
-RES=512 TAG=seq STOPS="${STOPS:-900 1000 1100 1200 1300}" BUDGET=$(( ${BUDGET:-585} - ($(date +%s) - T0) )) \
+RES=512 TAG=seq STOPS="${STOPS:-900 1000 1100 1200 1300}" BUDGET=$(( ${BUDGET:-585} - ($(date +%s) - START) )) \
   bash "$(dirname "$0")/gpu_session31.sh" 2>&1 | grep -v "^-\|^d\|^total"

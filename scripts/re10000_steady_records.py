@@ -19,24 +19,11 @@ import statistics as st
 import sys
 from pathlib import Path
 
-from energy_history import COLUMNS, write_every_second
+from energy_history import write_every_second
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 HIST = ["t", "rms_u", "max_u", "rms_v", "max_v", "kinetic_energy"]
-
-
-def energy_after(diagnostics: Path, t0: float, out: Path) -> int:
-    """Every 1 L/U of `diagnostics` after t0, and its last row."""
-    diag = [r for r in csv.DictReader(open(diagnostics)) if float(r["t"]) > t0 + 1e-9]
-    rows = [r for r in diag if abs(float(r["t"]) - round(float(r["t"]))) < 1e-6]
-    if diag and (not rows or rows[-1] is not diag[-1]):
-        rows.append(diag[-1])
-    with open(out, "w") as f:
-        f.write(",".join(COLUMNS + ["particles"]) + "\n")
-        for r in rows:
-            f.write(",".join(r[c] for c in COLUMNS + ["particles"]) + "\n")
-    return len(rows)
 
 
 def mean_error(rows, lo, hi):
@@ -49,7 +36,7 @@ def main(run256: Path, run512: Path) -> None:
     n, t_stop = write_every_second(run256 / "diagnostics.csv", e256, keep_last=True)
     print(f"{e256.relative_to(ROOT)}: {n} rows, t = 0 .. {t_stop:.1f}")
     e512 = RESULTS / "cavity-re10000-512-seq-pt100-cuda-energy.csv"
-    n = energy_after(run512 / "diagnostics.csv", t_stop, e512)
+    n, _ = write_every_second(run512 / "diagnostics.csv", e512, keep_last=True, after=t_stop, extra=["particles"])
     print(f"{e512.relative_to(ROOT)}: {n} rows after t = {t_stop:.1f}")
 
     h256 = list(csv.DictReader(open(run256 / "error_history.csv")))

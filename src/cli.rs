@@ -659,6 +659,27 @@ fn init_from_other_resolution(
     Ok((fresh, meta, from))
 }
 
+/// A resumed run's `flag` interval (s): the one given, else the one its checkpoint recorded
+/// when that was on (`recorded` > 0; 0 in files of older builds), else 0. A recorded one kept
+/// goes into `kept`, for [`say_kept_intervals`].
+fn resumed_interval(flag: &str, given: Option<f64>, recorded: f64, kept: &mut Vec<String>) -> f64 {
+    match given {
+        Some(s) => s,
+        None if recorded > 0.0 => {
+            kept.push(format!("{flag} {recorded}"));
+            recorded
+        }
+        None => 0.0,
+    }
+}
+
+/// The line that says which intervals a resumed run kept from its checkpoint.
+fn say_kept_intervals(kept: &[String], quiet: bool) {
+    if !kept.is_empty() && !quiet {
+        eprintln!("sphgpu: resuming with {}, as the run was started (give others to change them)", kept.join(" "));
+    }
+}
+
 /// `--checkpoint-every`: a simulated time >= 0 (0 = only on Ctrl-C).
 fn check_checkpoint_every(s: f64) -> Result<()> {
     if !(s >= 0.0 && s.is_finite()) {
@@ -679,14 +700,11 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         (Some(p), None) => Scene::load(p)?,
         (None, None) => Scene::default_cavity(),
     };
-    let checkpoint_every = a
-        .checkpoint_every
-        .or_else(|| resume.as_ref().map(|(_, m)| m.checkpoint_every).filter(|&s| s > 0.0))
-        .unwrap_or(0.0);
+    let mut kept = Vec::new();
+    let recorded = resume.as_ref().map_or(0.0, |(_, m)| m.checkpoint_every);
+    let checkpoint_every = resumed_interval("--checkpoint-every", a.checkpoint_every, recorded, &mut kept);
     check_checkpoint_every(checkpoint_every)?;
-    if a.checkpoint_every.is_none() && checkpoint_every > 0.0 && !a.quiet {
-        eprintln!("sphgpu: resuming with --checkpoint-every {checkpoint_every}, as the run was started (give another to change it)");
-    }
+    say_kept_intervals(&kept, a.quiet);
     let sets = a.input.overrides();
     let scene = base.with_overrides(&sets)?;
     // a resumed run's checkpoint names the overrides that made its scene; this call's follow
@@ -1641,17 +1659,10 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         scene = s;
         // the intervals the run was started with, unless given anew
         let mut kept = Vec::new();
-        if a.checkpoint_every.is_none() && meta.checkpoint_every > 0.0 {
-            opts.checkpoint_every = meta.checkpoint_every;
-            kept.push(format!("--checkpoint-every {}", meta.checkpoint_every));
-        }
-        if a.error_every.is_none() && meta.error_every > 0.0 {
-            error_every = meta.error_every;
-            kept.push(format!("--error-every {}", meta.error_every));
-        }
-        if !kept.is_empty() && !a.quiet {
-            eprintln!("sphgpu: resuming with {}, as the run was started (give others to change them)", kept.join(" "));
-        }
+        opts.checkpoint_every =
+            resumed_interval("--checkpoint-every", a.checkpoint_every, meta.checkpoint_every, &mut kept);
+        error_every = resumed_interval("--error-every", a.error_every, meta.error_every, &mut kept);
+        say_kept_intervals(&kept, a.quiet);
         opts.overrides = meta.overrides_then(&a.sets);
         opts.resume = Some((c, meta));
     }

@@ -22,6 +22,31 @@ fn scene(t_end: f64, extra: &[&str]) -> Scene {
     Scene::default_cavity().with_overrides(&sets).unwrap()
 }
 
+/// A CPU `run` to t = 100 s at `resolution` across in `dir`, sent `sigints` SIGINTs `gap_ms`
+/// apart 1.5 s after its start: it must exit with 130, say where its checkpoint went and leave
+/// one past t = 0.
+fn interrupted_run_leaves_a_checkpoint(dir: &std::path::Path, resolution: u32, sigints: usize, gap_ms: u64) {
+    let child = Command::new(common::sphgpu_exe().as_str())
+        .args(["run", "--t-end", "100", "--out", dir.to_str().unwrap()])
+        .args(["--backend", "cpu", "-q", "--set", &format!("particles.resolution={resolution}")])
+        .args(["--set", "output.vtk=false"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    for _ in 0..sigints {
+        let _ = Command::new("kill").args(["-INT", &pid]).status();
+        std::thread::sleep(std::time::Duration::from_millis(gap_ms));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "stderr: {err}");
+    assert!(err.contains("checkpoint written to"), "stderr: {err}");
+    let (c, _) = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+    assert!(c.t > 0.0 && c.step > 0);
+}
+
 fn resumed_equals_uninterrupted(choice: BackendChoice, extra: &[&str], exact: bool) {
     let Some(b) = common::backend(choice) else { return };
     let opts = |dir: Option<PathBuf>| RunOptions { out_dir: dir, backend: b, quiet: true, ..Default::default() };
@@ -124,20 +149,7 @@ fn cli_resume_and_ctrl_c() {
     );
     // Ctrl-C: a long run, interrupted, leaves a checkpoint and exits with 130
     let dir2 = tmp("sigint");
-    let child = Command::new(exe)
-        .args(["run", "--t-end", "100", "--out", dir2.to_str().unwrap()])
-        .args(common)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "stderr: {err}");
-    assert!(err.contains("checkpoint written to"), "stderr: {err}");
-    let (c, _) = sphgpu::output::checkpoint::read(&dir2.join("checkpoint.bin")).unwrap();
-    assert!(c.t > 0.0 && c.step > 0);
+    interrupted_run_leaves_a_checkpoint(&dir2, 24, 1, 0);
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_dir_all(dir2);
 }
@@ -150,26 +162,8 @@ fn cli_resume_and_ctrl_c() {
 /// 200 steps, some 0.3-0.5 s on two cores, so the second signal comes while it is still stepping.
 #[test]
 fn two_sigints_in_a_row_as_timeout_sends_them_still_leave_a_checkpoint() {
-    let exe = common::sphgpu_exe();
     let dir = tmp("double-sigint");
-    let child = Command::new(exe.as_str())
-        .args(["run", "--t-end", "100", "--out", dir.to_str().unwrap()])
-        .args(["--backend", "cpu", "-q", "--set", "particles.resolution=128", "--set", "output.vtk=false"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let pid = child.id().to_string();
-    for _ in 0..2 {
-        let _ = Command::new("kill").args(["-INT", &pid]).status();
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "stderr: {err}");
-    assert!(err.contains("checkpoint written to"), "stderr: {err}");
-    let (c, _) = sphgpu::output::checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
-    assert!(c.t > 0.0 && c.step > 0);
+    interrupted_run_leaves_a_checkpoint(&dir, 128, 2, 20);
     let _ = std::fs::remove_dir_all(dir);
 }
 

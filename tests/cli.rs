@@ -47,6 +47,14 @@ fn assert_ok(o: &Output, what: &str) {
     );
 }
 
+/// `sphgpu validate cavity-re100 --backend cpu -q LEAD --set time.steady_tol=0 EXTRA --out OUT`:
+/// the small cavity validations of the resume, error-history and --init-from tests (LEAD first,
+/// since a record lists the overrides in the order given).
+fn validate_re100(lead: &[&str], extra: &[&str], out: &Path) -> Output {
+    let base = ["validate", "cavity-re100", "--backend", "cpu", "-q"];
+    sphgpu(&[&base[..], lead, &["--set", "time.steady_tol=0"], extra, &["--out", out.to_str().unwrap()]].concat())
+}
+
 fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -254,14 +262,7 @@ fn fast_math_on_the_cpu_backend_is_a_note_and_changes_nothing() {
 fn validate_resume_repeats_the_uninterrupted_run() {
     let tmp = TempDir::new("validate-resume");
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
-    let base = ["validate", "cavity-re100", "--backend", "cpu", "-q", "--set", "particles.resolution=16"];
-    let with = |extra: &[&str], out: &Path| -> Output {
-        let mut args: Vec<String> = base.iter().map(|s| s.to_string()).collect();
-        args.extend(["--set".into(), "time.steady_tol=0".into(), "--out".into(), out.display().to_string()]);
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
-        sphgpu(&refs)
-    };
+    let with = |extra: &[&str], out: &Path| validate_re100(&["--set", "particles.resolution=16"], extra, out);
     with(&["--set", "time.t_end=3"], &a);
     with(&["--set", "time.t_end=1", "--checkpoint-every", "1"], &b);
     assert!(b.join("checkpoint.bin").exists(), "the first part leaves a checkpoint");
@@ -318,17 +319,7 @@ fn validate_resume_repeats_the_uninterrupted_run() {
 fn validate_error_history_tracks_the_error_and_survives_a_resume() {
     let tmp = TempDir::new("error-history");
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
-    let with = |extra: &[&str], out: &Path| -> Output {
-        let mut args: Vec<String> =
-            ["validate", "cavity-re100", "--backend", "cpu", "-q", "--set", "particles.resolution=16"]
-                .iter()
-                .map(|s| s.to_string())
-                .collect();
-        args.extend(["--set".into(), "time.steady_tol=0".into(), "--out".into(), out.display().to_string()]);
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
-        sphgpu(&refs)
-    };
+    let with = |extra: &[&str], out: &Path| validate_re100(&["--set", "particles.resolution=16"], extra, out);
     let rows = |d: &Path| -> Vec<Vec<f64>> {
         let text = read(&d.join("error_history.csv"));
         let mut lines = text.lines();
@@ -580,17 +571,7 @@ fn an_interrupted_droplet_validation_keeps_its_history() {
 fn validate_init_from_continues_a_coarser_run_on_a_finer_lattice() {
     let tmp = TempDir::new("validate-init-from");
     let (coarse, fine) = (tmp.path().join("coarse"), tmp.path().join("fine"));
-    let with = |extra: &[&str], out: &Path| -> Output {
-        let mut args: Vec<String> =
-            ["validate", "cavity-re100", "--backend", "cpu", "-q", "--set", "time.steady_tol=0"]
-                .iter()
-                .map(|s| s.to_string())
-                .collect();
-        args.extend(extra.iter().map(|s| s.to_string()));
-        args.extend(["--out".into(), out.display().to_string()]);
-        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
-        sphgpu(&refs)
-    };
+    let with = |extra: &[&str], out: &Path| validate_re100(&[], extra, out);
     let fine_sets =
         ["--set", "particles.resolution=24", "--set", "time.t_end=4", "--error-every", "1", "--checkpoint-every", "1"];
     with(
