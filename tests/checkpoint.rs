@@ -84,6 +84,71 @@ fn resumed_equals_uninterrupted(choice: BackendChoice, extra: &[&str], exact: bo
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// A backend restored from a checkpoint reports that state before its first step: the same
+/// neighbour counts, density deviation and energy as the backend that wrote it. This is the row
+/// a run resumed between two outputs writes at its checkpoint time; it had no neighbour counts
+/// and the initial lattice's density (session 28, a 512^2 GPU resume). Also from a checkpoint
+/// whose particles are not in cell order (reversed), which the restore sorts.
+fn restored_backend_reports_the_checkpointed_state(opts: sphgpu::backend::BackendOptions, extra: &[&str]) {
+    let sc = scene(1.0, extra);
+    let mut be = solver::build(&sc, &opts).unwrap();
+    assert_eq!(be.advance(f64::INFINITY, 300).unwrap(), 300);
+    let want = be.diagnostics().unwrap();
+    let ck = be.checkpoint().unwrap();
+    assert!(want.max_density_dev > 1e-4, "the test needs a density off the lattice's: {}", want.max_density_dev);
+    let d = ck.dim;
+    let rev = |v: &[f32], w: usize| -> Vec<f32> { v.chunks_exact(w).rev().flatten().copied().collect() };
+    let reversed = sphgpu::backend::Checkpoint {
+        id: ck.id.iter().rev().copied().collect(),
+        pos: rev(&ck.pos, d),
+        vel: rev(&ck.vel, d),
+        acc: rev(&ck.acc, d),
+        shift: rev(&ck.shift, d),
+        sigma: rev(&ck.sigma, 1),
+        dsig: rev(&ck.dsig, 1),
+        ..ck.clone()
+    };
+    for (label, c) in [("as written", &ck), ("reversed", &reversed)] {
+        let mut fresh = solver::build(&sc, &opts).unwrap();
+        fresh.restore(c).unwrap();
+        let got = fresh.diagnostics().unwrap();
+        let what = format!("{:?} {extra:?}, checkpoint {label}", opts.choice);
+        assert_eq!((got.t, got.step, got.particles), (want.t, want.step, want.particles), "{what}");
+        assert_eq!(got.neighbours_min.count, want.neighbours_min.count, "{what}: fewest neighbours");
+        assert_eq!(got.neighbours_max.count, want.neighbours_max.count, "{what}: most neighbours");
+        // the density summed in another order (reversed, or on the GPU) differs in the last
+        // bits of an f32 (|rho/rho0 - 1| is O(1e-2) here); the stale value was 1.2e-7
+        let dev = |a: f64, b: f64| (a - b).abs() <= 1e-6;
+        assert!(dev(got.max_density_dev, want.max_density_dev), "{what}: {got:?} vs {want:?}");
+        assert!(dev(got.mean_density_dev, want.mean_density_dev), "{what}: {got:?} vs {want:?}");
+        let e = (got.kinetic_energy - want.kinetic_energy).abs() / want.kinetic_energy;
+        assert!(e < 1e-9, "{what}: kinetic energy off by {e:.1e} relative");
+        // every particle keeps its own state through the reordering (matched by id)
+        let back = fresh.checkpoint().unwrap();
+        let mut at = vec![0usize; ck.id.len()];
+        for (i, &id) in ck.id.iter().enumerate() {
+            at[id as usize] = i;
+        }
+        for (j, &id) in back.id.iter().enumerate() {
+            let i = at[id as usize];
+            let same = |v: &[f32], w: &[f32], k: usize| v.is_empty() || v[i * k..(i + 1) * k] == w[j * k..(j + 1) * k];
+            assert!(same(&ck.pos, &back.pos, d) && same(&ck.vel, &back.vel, d), "{what}: particle {id}");
+            assert!(same(&ck.acc, &back.acc, d) && same(&ck.shift, &back.shift, d), "{what}: particle {id}");
+            assert!(same(&ck.sigma, &back.sigma, 1) && same(&ck.dsig, &back.dsig, 1), "{what}: particle {id}");
+        }
+        if opts.choice == BackendChoice::Cpu && label == "as written" {
+            assert_eq!((got.max_density_dev, got.mean_density_dev), (want.max_density_dev, want.mean_density_dev));
+        }
+    }
+}
+
+per_backend!(restored_backend_reports_the_checkpointed_state_summation, |o| {
+    restored_backend_reports_the_checkpointed_state(o, &[])
+});
+per_backend!(restored_backend_reports_the_checkpointed_state_continuity_shifting, |o| {
+    restored_backend_reports_the_checkpointed_state(o, &["density=\"continuity\"", "particles.shifting=6"])
+});
+
 #[test]
 fn resumed_cpu_run_is_bit_identical() {
     resumed_equals_uninterrupted(BackendChoice::Cpu, &[], true);

@@ -386,9 +386,19 @@ fn cpu_and_cuda_agree_on_the_slab_exchange() {
         be.slab_append(&ha.left, true).unwrap();
         be.slab_append(&ha.right, true).unwrap();
     }
+    // in one canonical order (id, halo bit included, then position): the GPU's reload restores,
+    // and a restore puts the particles in cell order (the appended ones are not), while the CPU
+    // appends in place; the next step sorts both
+    let canonical = |s: &Snapshot| {
+        let d = s.dim;
+        let mut k: Vec<usize> = (0..s.len()).collect();
+        k.sort_by_key(|&i| (s.id[i], s.pos[d * i].to_bits(), s.pos[d * i + 1].to_bits()));
+        let pick = |v: &[f32]| k.iter().flat_map(|&i| v[d * i..d * (i + 1)].to_vec()).collect::<Vec<_>>();
+        (k.iter().map(|&i| s.id[i]).collect::<Vec<_>>(), pick(&s.pos), pick(&s.vel))
+    };
     let (sa, sb) = (cpu.snapshot().unwrap(), gpu.snapshot().unwrap());
     assert!(sa.len() > 4096, "{} particles: the capacity is passed", sa.len());
-    assert_eq!((&sa.id, &sa.pos, &sa.vel), (&sb.id, &sb.pos, &sb.vel), "after growing past the capacity");
+    assert_eq!(canonical(&sa), canonical(&sb), "after growing past the capacity");
     let (ma, mb) = (cpu.slab_state().unwrap(), gpu.slab_state().unwrap());
     let close = |x: f32, y: f32| (x - y).abs() <= 1e-6 * x.abs().max(y.abs());
     assert!(close(ma.u2max, mb.u2max) && close(ma.a2max, mb.a2max), "own maxima: {ma:?} against {mb:?}");

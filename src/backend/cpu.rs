@@ -84,6 +84,17 @@ fn cell_hash<const D: usize>(p: &Params, c: &[i32; D]) -> u32 {
     h
 }
 
+/// The cell hash of a position of either dimension (`x.len()` components; the kernels'
+/// `cell_hash(cell_coord(x))`), for host code that does not know D at compile time.
+pub(super) fn cell_hash_of(p: &Params, x: &[f32]) -> u32 {
+    let mut h = 0u32;
+    for k in (0..x.len()).rev() {
+        let c = floor_i32((x[k] - p.box_lo[k]) * p.inv_cell[k]).clamp(0, p.ncell[k] as i32 - 1);
+        h = h * p.ncell[k] + c as u32;
+    }
+    h
+}
+
 #[inline(always)]
 fn mirror<const D: usize>(p: &Params, x: &[f32; D], s: u32) -> [f32; D] {
     let mut y = *x;
@@ -1070,6 +1081,9 @@ impl<const D: usize> Backend for Cpu<D> {
     }
     fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
         c.check(self.x.len(), D, !self.phase.is_empty(), !self.shift.is_empty(), self.p.density_form != 0)?;
+        // in cell order, with its cell offsets (the identity on a checkpoint of this backend,
+        // written in the order of its last sort, so a resumed run stays bit-identical)
+        let (c, start) = c.in_cell_order(&self.p);
         self.x.copy_from_slice(bytemuck::cast_slice(&c.pos));
         self.v.copy_from_slice(bytemuck::cast_slice(&c.vel));
         self.a.copy_from_slice(bytemuck::cast_slice(&c.acc));
@@ -1085,7 +1099,17 @@ impl<const D: usize> Backend for Cpu<D> {
         self.dt_next = c.dt_next;
         self.dt_last = c.dt_last;
         self.crossings = c.crossings;
-        self.grid_valid = false;
+        // the grid and, with the summation density (not state, so not in the checkpoint), the
+        // density of the restored positions: diagnostics() before the first step then reports
+        // this state's neighbour counts and density, not none and the initial lattice's; the
+        // next step recomputes both (the stage timers are left as they were)
+        self.cell_start.copy_from_slice(&start);
+        if self.dsig.is_empty() {
+            let counters = self.counters;
+            self.density();
+            self.counters = counters;
+        }
+        self.grid_valid = true;
         Ok(())
     }
     /// In place: the kept particles are compacted in their order, the others written as records.

@@ -1372,6 +1372,10 @@ impl Backend for Cuda {
         let d = self.dim;
         let n = self.n as usize;
         c.check(n, d, self.bufs.phase.is_some(), self.bufs.shift.is_some(), self.bufs.dsig.is_some())?;
+        // in cell order, with its cell offsets (the identity on a checkpoint of a backend, which
+        // holds the order of its last sort)
+        let (c, start) = c.in_cell_order(&self.p);
+        let c = c.as_ref();
         let comp = |v: &[f32], k: usize| -> Vec<f32> { (0..n).map(|i| v[i * d + k]).collect() };
         let par = self.parity;
         for k in 0..d {
@@ -1393,6 +1397,37 @@ impl Backend for Cuda {
             s.memcpy_htod(&c.sigma, &mut self.bufs.sigma).map_err(|e| drv(e, "restoring densities"))?;
             s.memcpy_htod(&c.dsig, b).map_err(|e| drv(e, "restoring density rates"))?;
         }
+        // the grid and, with the summation density (not state, so not in the checkpoint), the
+        // density of the restored positions: diagnostics() and snapshot() before the first step
+        // then report this state's neighbour counts and density, not none and the initial
+        // lattice's; the next step recomputes both
+        self.stream.memcpy_htod(&start, &mut self.bufs.cell_start).map_err(|e| drv(e, "restoring cell offsets"))?;
+        if self.bufs.dsig.is_none() && self.n > 0 {
+            // a state of no steps and dt = 0 (the initial evaluation's): the kernel leaves at
+            // once in a zero-length step of a run under way; the restored state follows
+            let init = StepState::default();
+            self.stream.memcpy_htod(&[init], &mut self.bufs.state).map_err(|e| drv(e, "restoring step state"))?;
+            let pr = self.ptrs;
+            let tpp = self.tpp;
+            let ggrid = (self.n as u64 * tpp as u64).div_ceil(self.block as u64) as u32;
+            let mut l = self.stream.launch_builder(self.f(&self.density_kernel));
+            l.arg(&self.p);
+            for k in 0..3 {
+                l.arg(&pr.pos[par][k]);
+            }
+            l.arg(&pr.cell_start)
+                .arg(&pr.sigma)
+                .arg(&pr.pres)
+                .arg(&pr.pterm)
+                .arg(&pr.phase[par])
+                .arg(&pr.state)
+                .arg(&tpp);
+            // SAFETY: the restored n-element positions and phases (null in single-phase scenes)
+            // of the current order, the offsets just uploaded (ncell_total + 1 entries), sigma
+            // and pres (n) and pterm (2n) as in enqueue_step, the step state; matches
+            // kernels/sph.cu.
+            unsafe { l.launch(self.cfg(ggrid, self.block, 0)) }.map_err(|e| drv(e, "density"))?;
+        }
         let st = StepState {
             t: c.t,
             t_target: c.t,
@@ -1404,9 +1439,9 @@ impl Backend for Cuda {
             ..Default::default()
         };
         self.stream.memcpy_htod(&[st], &mut self.bufs.state).map_err(|e| drv(e, "restoring step state"))?;
-        self.stream.synchronize().map_err(|e| drv(e, "restoring"))?;
         self.host = st;
-        self.grid_valid = false;
+        self.stream.synchronize().map_err(|e| drv(e, "restoring"))?;
+        self.grid_valid = true;
         Ok(())
     }
     fn memory_bytes(&self) -> u64 {

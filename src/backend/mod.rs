@@ -319,6 +319,50 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
+    /// This checkpoint's particles in cell order (stable: the order within a cell is kept) and
+    /// the cell offsets of that order (`ncell_total + 1` entries: cell c holds the particles
+    /// `start[c]..start[c + 1]`, as the sort writes them). A backend writes its checkpoint in the
+    /// order of its last sort, so the reordering is normally the identity and no copy is made.
+    pub fn in_cell_order(&self, p: &Params) -> (std::borrow::Cow<'_, Checkpoint>, Vec<u32>) {
+        let d = self.dim;
+        let hash: Vec<u32> = self.pos.chunks_exact(d).map(|x| cpu::cell_hash_of(p, x)).collect();
+        let mut start = vec![0u32; p.ncell_total as usize + 1];
+        for &h in &hash {
+            start[h as usize + 1] += 1;
+        }
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
+        }
+        if hash.windows(2).all(|w| w[0] <= w[1]) {
+            return (std::borrow::Cow::Borrowed(self), start);
+        }
+        let mut order: Vec<usize> = (0..hash.len()).collect();
+        order.sort_by_key(|&i| hash[i]);
+        let per = |v: &[f32], w: usize| -> Vec<f32> {
+            if v.is_empty() {
+                return Vec::new();
+            }
+            order.iter().flat_map(|&i| v[i * w..(i + 1) * w].iter().copied()).collect()
+        };
+        let c = Checkpoint {
+            dim: d,
+            t: self.t,
+            step: self.step,
+            dt_next: self.dt_next,
+            dt_last: self.dt_last,
+            crossings: self.crossings,
+            id: order.iter().map(|&i| self.id[i]).collect(),
+            pos: per(&self.pos, d),
+            vel: per(&self.vel, d),
+            acc: per(&self.acc, d),
+            phase: if self.phase.is_empty() { Vec::new() } else { order.iter().map(|&i| self.phase[i]).collect() },
+            shift: per(&self.shift, d),
+            sigma: per(&self.sigma, 1),
+            dsig: per(&self.dsig, 1),
+        };
+        (std::borrow::Cow::Owned(c), start)
+    }
+
     /// Check that this checkpoint fits a backend of `n` particles in `dim` dimensions.
     pub fn check(&self, n: usize, dim: usize, multiphase: bool, shifting: bool, continuity: bool) -> Result<()> {
         if self.dim != dim || self.id.len() != n || self.pos.len() != n * dim || self.acc.len() != n * dim {
