@@ -654,6 +654,7 @@ fn init_from_other_resolution(
         frames: Vec::new(),
         wall_s: meta.wall_s,
         overrides: meta.overrides_then(sets),
+        initialised_from: Some(from.clone()),
         ..Default::default()
     };
     Ok((fresh, meta, from))
@@ -1625,6 +1626,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     opts.checkpoint_every = a.checkpoint_every.unwrap_or(0.0);
     let mut error_every = a.error_every.unwrap_or(0.0);
     let mut resumed_at = None;
+    let mut initialised_from = None;
     if a.resume {
         let path = out.join("checkpoint.bin");
         if !path.exists() {
@@ -1664,9 +1666,10 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         error_every = resumed_interval("--error-every", a.error_every, meta.error_every, &mut kept);
         say_kept_intervals(&kept, a.quiet);
         opts.overrides = meta.overrides_then(&a.sets);
+        // a run begun by --init-from says so in the records of every call
+        initialised_from = meta.initialised_from.clone();
         opts.resume = Some((c, meta));
     }
-    let mut initialised_from = None;
     if let Some(src) = &a.init_from {
         let (c, meta, from) = init_from_other_resolution(src, &out, &scene, &opts, &a.sets)?;
         resumed_at = Some(c.t);

@@ -614,6 +614,12 @@ fn validate_init_from_continues_a_coarser_run_on_a_finer_lattice() {
     let coarse_hist = read(&coarse.join("error_history.csv"));
     assert_eq!(hist.lines().count(), 5, "{hist}");
     assert_eq!(hist.lines().take(3).collect::<Vec<_>>(), coarse_hist.lines().take(3).collect::<Vec<_>>());
+    // a resumed call's record still says where the run began (it said nothing before session 28)
+    let o = validate_re100(&["--resume"], &["--set", "time.t_end=5.2"], &fine);
+    let rec: serde_json::Value = serde_json::from_str(&read(&fine.join("validation.json"))).unwrap();
+    assert_eq!(rec["t_end"], serde_json::json!(5.2), "{o:?}");
+    assert_eq!(rec["resumed_at"], serde_json::json!(4.0));
+    assert_eq!(rec["initialised_from"], *from, "the resumed record's initialised_from");
     // the same lattice from rest, 0.1 s in: almost no energy yet
     let rest = tmp.path().join("rest");
     with(&["--set", "particles.resolution=24", "--set", "time.t_end=0.1"], &rest);

@@ -39,6 +39,11 @@ pub struct RunMeta {
     pub checkpoint_every: f64,
     #[serde(default)]
     pub error_every: f64,
+    /// A run started by `validate --init-from` (grid sequencing): the source state it began
+    /// from (folder, time, step, particles, resolution, wall time), which the records of its
+    /// resumed calls repeat. None otherwise, and in files of older builds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initialised_from: Option<serde_json::Value>,
 }
 
 impl RunMeta {

@@ -366,6 +366,7 @@ pub fn run_observed(
         overrides: opts.overrides.clone(),
         checkpoint_every: opts.checkpoint_every,
         error_every: opts.error_every,
+        initialised_from: opts.resume.as_ref().and_then(|(_, m)| m.initialised_from.clone()),
     };
     let save_checkpoint =
         |be: &mut Box<dyn Backend>, k: usize, frames: &[(f64, String)], wall_s: f64| -> Result<Option<PathBuf>> {
