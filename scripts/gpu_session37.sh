@@ -10,6 +10,8 @@
 # after one that ran should carry the unpacked folder from its tgz in .gpu/ (it is later than the
 # committed one). Binaries: .gpu/sphgpu from scripts/gpu_stage.sh (or just cargo build --release
 # and copy target/release/sphgpu there), carried with carry [".gpu"].
+# Session 28 ran it (H100, one call): the steady-state test stopped the run at 898.5 L/U with
+# RMS u / v 0.0117 / 0.0115 (docs/validation.md); the memory test passed on the GPU.
 set -u -o pipefail
 START=$(date +%s) # (gpu_env.sh, sourced below, sets its own T0)
 N=re10k-seq-512-pt100

@@ -5,7 +5,8 @@
 - docs/results/cavity-re10000-256-pt100-steady-cuda-energy.csv: the 256^2 run from rest to the
   steady-state stop, every 1 L/U and the stop;
 - docs/results/cavity-re10000-512-seq-pt100-cuda-energy.csv: the 512^2 run started from it
-  (`validate --init-from`), every 1 L/U from the switch to its last row;
+  (`validate --init-from`), every 1 L/U from the switch to its last row (its steady-state stop at
+  898.5 L/U, session 28);
 - docs/results/cavity-re10000-pt100-steady-history-cuda.csv: the error against Ghia and the
   kinetic energy every 5 L/U for three runs (column `run`): those two and the 512^2 run from rest
   (the 512 rows of cavity-re10000-pt100-error-history-cuda.csv, H200, to 560 L/U).
@@ -13,6 +14,10 @@
 It prints the means of the error over the late windows that docs/validation.md quotes.
 
 Usage: python3 scripts/re10000_steady_records.py RUN_256 RUN_512_SEQ
+
+The 512^2 folder holds the 256^2 run's rows too (--init-from copies them), so RUN_256 can be cut
+from it: the diagnostics rows of 65,536 particles and the error rows to 700.9 L/U (session 28 did
+that, and the 256^2 files came out byte for byte as committed).
 """
 import csv
 import statistics as st
@@ -59,10 +64,12 @@ def main(run256: Path, run512: Path) -> None:
             w.writerows([name] + [r[k] for k in HIST] for r in rows)
     print(f"{out.relative_to(ROOT)}: {sum(len(r) for _, r in runs)} rows")
 
+    t_stop512 = float(list(csv.DictReader(open(run512 / "diagnostics.csv")))[-1]["t"])
     for name, rows, lo, hi in [
         ("256^2, the last 100 L/U to the stop", h256, t_stop - 100, t_stop),
         ("512^2 from rest, 480-560 L/U", rest, 480, 560),
-        ("512^2 sequenced, 760-845 L/U", h512, 760, 845),
+        ("512^2 sequenced, 760-845 L/U (session 27's window)", h512, 760, 845),
+        (f"512^2 sequenced, the last 100 L/U to its stop at {t_stop512:.1f}", h512, t_stop512 - 100, t_stop512),
     ]:
         k, u, v = mean_error(rows, lo, hi)
         print(f"mean RMS u / v, {name}: {u:.4f} / {v:.4f} ({k} rows)")
