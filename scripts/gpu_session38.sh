@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Session 28's second device call (BUDGET s, default 560): the GPU test suite after the restore
+# Session 28's device calls 2-6 (BUDGET s, default 560): the GPU test suite after the restore
 # fix (a restored backend now builds its cell grid and, with the summation density, its density,
 # so the diagnostics row a resumed run writes at its checkpoint time reports that state; it had
 # 0 neighbours and the initial lattice's density), and that row end to end on the CUDA backend:

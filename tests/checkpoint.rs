@@ -103,6 +103,7 @@ fn restored_backend_reports_the_checkpointed_state(opts: sphgpu::backend::Backen
         pos: rev(&ck.pos, d),
         vel: rev(&ck.vel, d),
         acc: rev(&ck.acc, d),
+        phase: ck.phase.iter().rev().copied().collect(),
         shift: rev(&ck.shift, d),
         sigma: rev(&ck.sigma, 1),
         dsig: rev(&ck.dsig, 1),
@@ -135,7 +136,12 @@ fn restored_backend_reports_the_checkpointed_state(opts: sphgpu::backend::Backen
             assert!(same(&ck.pos, &back.pos, d) && same(&ck.vel, &back.vel, d), "{what}: particle {id}");
             assert!(same(&ck.acc, &back.acc, d) && same(&ck.shift, &back.shift, d), "{what}: particle {id}");
             assert!(same(&ck.sigma, &back.sigma, 1) && same(&ck.dsig, &back.dsig, 1), "{what}: particle {id}");
+            assert!(ck.phase.is_empty() || ck.phase[i] == back.phase[j], "{what}: particle {id}'s phase");
         }
+        // the density a snapshot reports (the VTK frames', the summation's rho) is the state's too
+        let (rho0, rho1) = (be.snapshot().unwrap().by_id().rho, fresh.snapshot().unwrap().by_id().rho);
+        let worst = rho0.iter().zip(&rho1).map(|(a, b)| (a - b).abs() / a).fold(0.0f32, f32::max);
+        assert!(worst < 1e-6, "{what}: snapshot density off by {worst:.1e} relative");
         if opts.choice == BackendChoice::Cpu && label == "as written" {
             assert_eq!((got.max_density_dev, got.mean_density_dev), (want.max_density_dev, want.mean_density_dev));
         }

@@ -304,7 +304,8 @@ pub struct Cpu<const D: usize> {
     dt_next: f64,
     dt_last: f64,
     crossings: u64,
-    /// The cell table matches the positions (false after a restore until the next step).
+    /// The cell table matches the positions (false after a slab split or append until the next
+    /// step; a restore builds it).
     grid_valid: bool,
     counters: Counters,
 }

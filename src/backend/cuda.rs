@@ -434,7 +434,8 @@ pub struct Cuda {
     counters: Counters,
     memory: u64,
     host: StepState,
-    /// The cell table matches the positions (false after a restore until the next step).
+    /// The cell table matches the positions (false after a slab split or append until the next
+    /// step; a restore builds it).
     grid_valid: bool,
     /// Buffers of the slab exchange (mpi-run only; allocated on first use).
     slab: Option<SlabBufs>,

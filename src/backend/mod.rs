@@ -270,7 +270,10 @@ pub trait Backend {
     }
     /// Everything needed to continue the run exactly: the integrator state in the current order.
     fn checkpoint(&mut self) -> Result<Checkpoint>;
-    /// Continue from a checkpoint of a backend built for the same scene.
+    /// Continue from a checkpoint of a backend built for the same scene. The particles are put
+    /// in cell order ([`Checkpoint::in_cell_order`]: unchanged for a checkpoint a backend wrote,
+    /// reordered for one built otherwise), and the cell grid and the summation density are built,
+    /// so [`Backend::diagnostics`] and [`Backend::snapshot`] report the restored state at once.
     fn restore(&mut self, c: &Checkpoint) -> Result<()>;
     /// Like [`Backend::restore`], but the checkpoint may hold any number of particles (the MPI
     /// driver: particles migrate between ranks and halos change every step). Backends that cannot
@@ -365,7 +368,9 @@ impl Checkpoint {
 
     /// Check that this checkpoint fits a backend of `n` particles in `dim` dimensions.
     pub fn check(&self, n: usize, dim: usize, multiphase: bool, shifting: bool, continuity: bool) -> Result<()> {
-        if self.dim != dim || self.id.len() != n || self.pos.len() != n * dim || self.acc.len() != n * dim {
+        let nd = n * dim;
+        if self.dim != dim || self.id.len() != n || self.pos.len() != nd || self.vel.len() != nd || self.acc.len() != nd
+        {
             anyhow::bail!(
                 "checkpoint holds {} particles in {}D but the scene makes {n} in {dim}D: resume with the scene the checkpoint was written for",
                 self.id.len(),
@@ -376,6 +381,13 @@ impl Checkpoint {
         if multiphase != has_phase || shifting != has_shift {
             anyhow::bail!(
                 "checkpoint and scene disagree on phases or particle shifting: resume with the original scene"
+            );
+        }
+        if (has_phase && self.phase.len() != n) || (has_shift && self.shift.len() != nd) {
+            anyhow::bail!(
+                "checkpoint's phase or shift array ({} / {} values) does not fit its {n} particles in {dim}D: the file is damaged; resume from another checkpoint",
+                self.phase.len(),
+                self.shift.len()
             );
         }
         let want = if continuity { n } else { 0 };
@@ -467,5 +479,33 @@ pub fn create(
     match opts.choice.resolve() {
         BackendChoice::Cuda => cuda::create(params, set, stepping, opts),
         _ => cpu::create(params, set, stepping),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Checkpoint;
+
+    /// Arrays that do not hold one entry per particle are refused with a message, not a panic
+    /// in the reordering of the restore.
+    #[test]
+    fn a_checkpoint_whose_arrays_do_not_fit_its_particles_is_refused() {
+        let c = Checkpoint {
+            dim: 2,
+            id: vec![0, 1],
+            pos: vec![0.0; 4],
+            vel: vec![0.0; 4],
+            acc: vec![0.0; 4],
+            shift: vec![0.0; 4],
+            ..Default::default()
+        };
+        assert!(c.check(2, 2, false, true, false).is_ok());
+        let short_vel = Checkpoint { vel: vec![0.0; 3], ..c.clone() };
+        assert!(short_vel.check(2, 2, false, true, false).unwrap_err().to_string().contains("2 particles in 2D"));
+        let short_shift = Checkpoint { shift: vec![0.0; 3], ..c.clone() };
+        let e = short_shift.check(2, 2, false, true, false).unwrap_err().to_string();
+        assert!(e.contains("does not fit its 2 particles") && e.contains("damaged"), "{e}");
+        let odd_phase = Checkpoint { phase: vec![0], ..c };
+        assert!(odd_phase.check(2, 2, true, true, false).unwrap_err().to_string().contains("1 / 4 values"));
     }
 }
