@@ -575,14 +575,14 @@ fn scene_differences(a: &Scene, b: &Scene, ignore: &[&str]) -> Result<Vec<String
 /// from the checkpoint of a run of the same scene at another resolution in SRC: this scene's
 /// lattice with the velocity interpolated from SRC's particles, at SRC's time and step, with
 /// SRC's diagnostics and error history copied into `out` (the rows a resumed run keeps). Returns
-/// the state, its run metadata and the record's `initialised_from` entry.
+/// the state and its run metadata, whose `initialised_from` names SRC's state.
 fn init_from_other_resolution(
     src: &std::path::Path,
     out: &std::path::Path,
     scene: &Scene,
     opts: &RunOptions,
     sets: &[String],
-) -> Result<(crate::backend::Checkpoint, crate::output::checkpoint::RunMeta, serde_json::Value)> {
+) -> Result<(crate::backend::Checkpoint, crate::output::checkpoint::RunMeta)> {
     if !src.join("checkpoint.bin").exists() {
         bail!(
             "--init-from: no checkpoint in {} (a validation writes one with --checkpoint-every, or on Ctrl-C)",
@@ -614,15 +614,7 @@ fn init_from_other_resolution(
             diff.join("; ")
         );
     }
-    if !(c.t < scene.time.t_end - cavity::AVERAGE_WINDOW - 1e-9) {
-        bail!(
-            "--init-from: the checkpoint is at t = {:.6} s, not before the averaging window of the last {} s before the end time {} s: raise the end time with --set time.t_end=T (T > {:.6})",
-            c.t,
-            cavity::AVERAGE_WINDOW,
-            scene.time.t_end,
-            c.t + cavity::AVERAGE_WINDOW
-        );
-    }
+    check_before_average_window("--init-from", c.t, scene.time.t_end)?;
     // this scene's own initial state (its lattice, its first step), then the other run's flow,
     // interpolated over the source's spacing: with its own h (support 4 dr) the lid's boundary
     // layer is smeared enough that a 16^2 -> 24^2 Re 100 start loses 11% of its kinetic energy
@@ -654,10 +646,24 @@ fn init_from_other_resolution(
         frames: Vec::new(),
         wall_s: meta.wall_s,
         overrides: meta.overrides_then(sets),
-        initialised_from: Some(from.clone()),
+        initialised_from: Some(from),
         ..Default::default()
     };
-    Ok((fresh, meta, from))
+    Ok((fresh, meta))
+}
+
+/// `flag` (--resume, --init-from): a validation that goes on from a checkpoint at `t` (s) must
+/// end at `t_end` past the averaging window after it, since the restored state itself is not
+/// observed (solver::run_observed).
+fn check_before_average_window(flag: &str, t: f64, t_end: f64) -> Result<()> {
+    if !(t < t_end - cavity::AVERAGE_WINDOW - 1e-9) {
+        bail!(
+            "{flag}: the checkpoint is at t = {t:.6} s, not before the averaging window of the last {} s before the end time {t_end} s: raise the end time with --set time.t_end=T (T > {:.6})",
+            cavity::AVERAGE_WINDOW,
+            t + cavity::AVERAGE_WINDOW
+        );
+    }
+    Ok(())
 }
 
 /// A resumed run's `flag` interval (s): the one given, else the one its checkpoint recorded
@@ -1626,7 +1632,6 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     opts.checkpoint_every = a.checkpoint_every.unwrap_or(0.0);
     let mut error_every = a.error_every.unwrap_or(0.0);
     let mut resumed_at = None;
-    let mut initialised_from = None;
     if a.resume {
         let path = out.join("checkpoint.bin");
         if !path.exists() {
@@ -1646,17 +1651,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
                 scene.name
             );
         }
-        // the restored state itself is not observed (solver::run_observed), so the averaging
-        // window must lie wholly after it
-        if !(c.t < s.time.t_end - cavity::AVERAGE_WINDOW - 1e-9) {
-            bail!(
-                "--resume: the checkpoint is at t = {:.6} s, not before the averaging window of the last {} s before the end time {} s: raise the end time with --set time.t_end=T (T > {:.6})",
-                c.t,
-                cavity::AVERAGE_WINDOW,
-                s.time.t_end,
-                c.t + cavity::AVERAGE_WINDOW
-            );
-        }
+        check_before_average_window("--resume", c.t, s.time.t_end)?;
         resumed_at = Some(c.t);
         scene = s;
         // the intervals the run was started with, unless given anew
@@ -1666,17 +1661,16 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         error_every = resumed_interval("--error-every", a.error_every, meta.error_every, &mut kept);
         say_kept_intervals(&kept, a.quiet);
         opts.overrides = meta.overrides_then(&a.sets);
-        // a run begun by --init-from says so in the records of every call
-        initialised_from = meta.initialised_from.clone();
         opts.resume = Some((c, meta));
     }
     if let Some(src) = &a.init_from {
-        let (c, meta, from) = init_from_other_resolution(src, &out, &scene, &opts, &a.sets)?;
+        let (c, meta) = init_from_other_resolution(src, &out, &scene, &opts, &a.sets)?;
         resumed_at = Some(c.t);
         opts.overrides = meta.overrides.clone();
         opts.resume = Some((c, meta));
-        initialised_from = Some(from);
     }
+    // a run begun by --init-from says so in the records of every call
+    let initialised_from = opts.resume.as_ref().and_then(|(_, m)| m.initialised_from.clone());
     opts.continue_with = Some(format!("sphgpu validate {} --resume --out {}", case.name, out.display()));
     opts.error_every = error_every;
     let history = if error_every != 0.0 {

@@ -252,7 +252,6 @@ pub fn interpolate_velocity(dim: usize, pos: &[f32], vel: &[f32], h: f64, target
     if !(h > 0.0 && h.is_finite()) {
         bail!("interpolate_velocity: the source's smoothing length must be positive (m), not {h}");
     }
-    let n = pos.len() / dim;
     // cells of one support (2h) over the sources' bounding box: the 3^dim cells around a target's
     // cell hold every source within 2h of it
     let cell = 2.0 * h;
@@ -271,7 +270,6 @@ pub fn interpolate_velocity(dim: usize, pos: &[f32], vel: &[f32], h: f64, target
     let cell_of = |x: &[f32], k: usize| -> i64 { ((x[k] as f64 - lo[k]) / cell).floor() as i64 };
     let flat = |c: [i64; 3]| -> usize { (c[0] as usize) + nc[0] * ((c[1] as usize) + nc[1] * c[2] as usize) };
     let clamp = |c: i64, k: usize| c.clamp(0, nc[k] as i64 - 1);
-    let mut start = vec![0usize; nc[0] * nc[1] * nc[2] + 1];
     let key: Vec<usize> = pos
         .chunks_exact(dim)
         .map(|p| {
@@ -282,18 +280,7 @@ pub fn interpolate_velocity(dim: usize, pos: &[f32], vel: &[f32], h: f64, target
             flat(c)
         })
         .collect();
-    for &c in &key {
-        start[c + 1] += 1;
-    }
-    for c in 1..start.len() {
-        start[c] += start[c - 1];
-    }
-    let mut fill = start.clone();
-    let mut order = vec![0usize; n];
-    for (i, &c) in key.iter().enumerate() {
-        order[fill[c]] = i;
-        fill[c] += 1;
-    }
+    let (start, order) = crate::backend::counting_sort(&key, nc[0] * nc[1] * nc[2]);
     let a = kernel::norm(dim, h) as f32;
     let inv_h = (1.0 / h) as f32;
     let support2 = (cell * cell) as f32;

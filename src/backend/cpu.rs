@@ -87,12 +87,11 @@ fn cell_hash<const D: usize>(p: &Params, c: &[i32; D]) -> u32 {
 /// The cell hash of a position of either dimension (`x.len()` components; the kernels'
 /// `cell_hash(cell_coord(x))`), for host code that does not know D at compile time.
 pub(super) fn cell_hash_of(p: &Params, x: &[f32]) -> u32 {
-    let mut h = 0u32;
-    for k in (0..x.len()).rev() {
-        let c = floor_i32((x[k] - p.box_lo[k]) * p.inv_cell[k]).clamp(0, p.ncell[k] as i32 - 1);
-        h = h * p.ncell[k] + c as u32;
+    match x {
+        [a, b] => cell_hash(p, &cell_coord(p, &[*a, *b])),
+        [a, b, c] => cell_hash(p, &cell_coord(p, &[*a, *b, *c])),
+        _ => unreachable!("positions have 2 or 3 components"),
     }
-    h
 }
 
 #[inline(always)]

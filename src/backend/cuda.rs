@@ -778,6 +778,28 @@ impl Cuda {
         self.download(&b.slice(0..(self.n as usize).min(b.len())), what)
     }
 
+    /// The density + EOS kernel (`density_kernel`, tpp threads per particle) over the positions
+    /// and phases of buffer `par` and the cell offsets in `cell_start`: the number density into
+    /// `sigma` (a device pointer: the state array, or the continuity density's step copy), the
+    /// pressure terms into pres / pterm. Step 4 of [`Self::enqueue_step`], and a restore's
+    /// density.
+    fn enqueue_density(&self, par: usize, sigma: u64) -> Result<()> {
+        let pr = &self.ptrs;
+        let tpp = self.tpp;
+        let ggrid = (self.n as u64 * tpp as u64).div_ceil(self.block as u64) as u32;
+        let mut l = self.stream.launch_builder(self.f(&self.density_kernel));
+        l.arg(&self.p);
+        for k in 0..3 {
+            l.arg(&pr.pos[par][k]);
+        }
+        l.arg(&pr.cell_start).arg(&sigma).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[par]).arg(&pr.state).arg(&tpp);
+        // SAFETY: n-element positions and phases (null in single-phase scenes, never read then)
+        // of buffer `par`, the offsets of that order (ncell_total + 1 entries), sigma and pres
+        // (n) and pterm (2n floats), the step state; matches DENSITY_ARGS in kernels/sph.cu.
+        unsafe { l.launch(self.cfg(ggrid, self.block, 0)) }.map_err(|e| drv(e, "density"))?;
+        Ok(())
+    }
+
     /// Enqueue one whole step starting from position buffer `par`. With `events`, record an
     /// event after each stage (profiling).
     /// `initial`: the density by summation also with the continuity density (the first evaluation).
@@ -917,15 +939,7 @@ impl Cuda {
         if !continuity || (self.p.density_resum > 0 && density) {
             // with the continuity density the kernel sums on its re-summation steps only
             // (decided on the device from the step count; the others leave at once)
-            let f = self.f(&self.density_kernel);
-            let mut l = s.launch_builder(f);
-            l.arg(&self.p);
-            for k in 0..3 {
-                l.arg(&pr.pos[q][k]);
-            }
-            l.arg(&pr.cell_start).arg(sig_now).arg(&pr.pres).arg(&pr.pterm).arg(&pr.phase[q]).arg(&pr.state).arg(&tpp);
-            // SAFETY: as above; pterm holds 2n floats; matches kernels/sph.cu.
-            unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, "density"))?;
+            self.enqueue_density(q, *sig_now)?;
         }
         mark(&mut events)?;
         // 4b. surface tension: colour gradient, then curvature (only when the scene has it)
@@ -1408,26 +1422,7 @@ impl Backend for Cuda {
             // once in a zero-length step of a run under way; the restored state follows
             let init = StepState::default();
             self.stream.memcpy_htod(&[init], &mut self.bufs.state).map_err(|e| drv(e, "restoring step state"))?;
-            let pr = self.ptrs;
-            let tpp = self.tpp;
-            let ggrid = (self.n as u64 * tpp as u64).div_ceil(self.block as u64) as u32;
-            let mut l = self.stream.launch_builder(self.f(&self.density_kernel));
-            l.arg(&self.p);
-            for k in 0..3 {
-                l.arg(&pr.pos[par][k]);
-            }
-            l.arg(&pr.cell_start)
-                .arg(&pr.sigma)
-                .arg(&pr.pres)
-                .arg(&pr.pterm)
-                .arg(&pr.phase[par])
-                .arg(&pr.state)
-                .arg(&tpp);
-            // SAFETY: the restored n-element positions and phases (null in single-phase scenes)
-            // of the current order, the offsets just uploaded (ncell_total + 1 entries), sigma
-            // and pres (n) and pterm (2n) as in enqueue_step, the step state; matches
-            // kernels/sph.cu.
-            unsafe { l.launch(self.cfg(ggrid, self.block, 0)) }.map_err(|e| drv(e, "density"))?;
+            self.enqueue_density(par, self.ptrs.sigma)?;
         }
         let st = StepState {
             t: c.t,

@@ -328,19 +328,12 @@ impl Checkpoint {
     /// order of its last sort, so the reordering is normally the identity and no copy is made.
     pub fn in_cell_order(&self, p: &Params) -> (std::borrow::Cow<'_, Checkpoint>, Vec<u32>) {
         let d = self.dim;
-        let hash: Vec<u32> = self.pos.chunks_exact(d).map(|x| cpu::cell_hash_of(p, x)).collect();
-        let mut start = vec![0u32; p.ncell_total as usize + 1];
-        for &h in &hash {
-            start[h as usize + 1] += 1;
-        }
-        for c in 1..start.len() {
-            start[c] += start[c - 1];
-        }
-        if hash.windows(2).all(|w| w[0] <= w[1]) {
+        let hash: Vec<usize> = self.pos.chunks_exact(d).map(|x| cpu::cell_hash_of(p, x) as usize).collect();
+        let (start, order) = counting_sort(&hash, p.ncell_total as usize);
+        let start: Vec<u32> = start.into_iter().map(|s| s as u32).collect();
+        if order.iter().enumerate().all(|(k, &i)| k == i) {
             return (std::borrow::Cow::Borrowed(self), start);
         }
-        let mut order: Vec<usize> = (0..hash.len()).collect();
-        order.sort_by_key(|&i| hash[i]);
         let per = |v: &[f32], w: usize| -> Vec<f32> {
             if v.is_empty() {
                 return Vec::new();
@@ -398,6 +391,26 @@ impl Checkpoint {
         }
         Ok(())
     }
+}
+
+/// A stable counting sort of items by their bin `keys[i] < nbins`: the CSR offsets (`nbins + 1`
+/// entries; bin b holds `order[start[b]..start[b + 1]]`) and the items in bin order, in their
+/// given order within a bin.
+pub(crate) fn counting_sort(keys: &[usize], nbins: usize) -> (Vec<usize>, Vec<usize>) {
+    let mut start = vec![0usize; nbins + 1];
+    for &b in keys {
+        start[b + 1] += 1;
+    }
+    for b in 1..start.len() {
+        start[b] += start[b - 1];
+    }
+    let mut fill = start.clone();
+    let mut order = vec![0usize; keys.len()];
+    for (i, &b) in keys.iter().enumerate() {
+        order[fill[b]] = i;
+        fill[b] += 1;
+    }
+    (start, order)
 }
 
 /// Pressure and the force loop's (p / sigma^2, 1 / sigma^2) of a particle of phase `ph` at
