@@ -737,9 +737,11 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// Droplet validation bound: |T_sph - T_visc| / T_visc, T_visc the viscous normal mode's period
-/// (the issue's 3% target, held against the viscous reference: at this case's Ohnesorge number
-/// 0.235 Lamb's inviscid period is itself 7.9% short; see validate::droplet).
+/// Droplet validation bound on |s - 1|, s the clock of the SPH history against the linearised
+/// initial-value solution of the same drop and start (its period is s T_visc, T_visc the viscous
+/// normal mode's period): the issue's 3% target, held against the viscous reference, since at
+/// this case's Ohnesorge number 0.235 Lamb's inviscid period is itself 7.9% short (see
+/// validate::droplet and validate::linear_drop).
 pub const DROPLET_BOUND: f64 = 0.03;
 
 fn validate_droplet(a: &ValidateArgs) -> Result<()> {
@@ -770,8 +772,8 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     on_interrupt_checkpoint();
     let mut results = Vec::new();
     println!(
-        "sigma    N      T_sph (s)  T_visc (s)  error    spread   relaxing: error  spread   T_Lamb (s)  vs Lamb  decay/visc  \
-         gas in  drop out  wall s"
+        "sigma    N      T_visc (s)  clock vs linear: error  spread   A     D-D_lin  damped sine: T_sph (s)  error    \
+         spread   relaxing  T_Lamb (s)  vs Lamb  decay/visc  gas in  drop out  wall s"
     );
     for (k, &sg) in sigmas.iter().enumerate() {
         // the history so far stays in the output folder if the run stops or fails
@@ -787,15 +789,19 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
                 }
             })?;
         println!(
-            "{:<8} {:<6} {:<10.5} {:<11.5} {:<+8.4} {:<8.4} {:<+16.4} {:<8.4} {:<11.5} {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
+            "{:<8} {:<6} {:<11.5} {:<+22.4} {:<8.4} {:<5.2} {:<8.3} {:<23.5} {:<+8.4} {:<8.4} {:<+9.4} {:<11.5} {:<+8.4} \
+             {:<11.3} {:<7} {:<9} {:.1}",
             sg,
             r.particles,
-            r.period_sph,
             r.period_viscous,
+            r.rel_error_linear,
+            r.window_spread_linear,
+            r.amplitude_linear,
+            r.history_error,
+            r.period_sph,
             r.rel_error_viscous,
             r.window_spread,
             r.rel_error_viscous_relaxing,
-            r.window_spread_relaxing,
             r.period_lamb,
             r.rel_error,
             r.decay_rate / r.decay_rate_viscous,
@@ -813,15 +819,14 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
         results.push(r);
     }
     droplet::write_outputs(&out, &results)?;
-    let worst = results.iter().map(|r| r.rel_error_viscous.abs()).fold(0.0, f64::max);
-    let spread = results.iter().map(|r| r.window_spread).fold(0.0, f64::max);
-    // NaN (no relaxing fit) propagates through max as the other operand: count it as unbounded
+    // NaN (no fit) propagates through max as the other operand: count it as unbounded
     let nan_inf = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
-    let worst_relaxing = results.iter().map(|r| nan_inf(r.rel_error_viscous_relaxing.abs())).fold(0.0, f64::max);
-    let spread_relaxing = results.iter().map(|r| nan_inf(r.window_spread_relaxing)).fold(0.0, f64::max);
+    let worst_of = |f: fn(&droplet::DropletResult) -> f64| results.iter().map(|r| nan_inf(f(r))).fold(0.0, f64::max);
+    let worst = worst_of(|r| r.rel_error_linear.abs());
+    let spread = worst_of(|r| r.window_spread_linear);
     println!(
-        "worst period error against the viscous mode {:.2}% (bound {:.0}%); the fitted period moves by up to {:.1}% \
-         with the fit's start{}; output in {}",
+        "worst period (clock) error against linear theory {:.2}% (bound {:.0}%); it moves by up to {:.1}% with the \
+         fit's start{}; output in {}",
         100.0 * worst,
         100.0 * DROPLET_BOUND,
         100.0 * spread,
@@ -829,12 +834,19 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
         out.display()
     );
     println!(
-        "with a relaxing offset (reported, not judged): worst error {:.2}%, spread up to {:.1}%",
-        100.0 * worst_relaxing,
-        100.0 * spread_relaxing
+        "reported, not judged: damped sine about a constant offset, worst {:.2}% (spread up to {:.1}%); on a \
+         relaxing offset, worst {:.2}% (spread up to {:.1}%)",
+        100.0 * worst_of(|r| r.rel_error_viscous.abs()),
+        100.0 * worst_of(|r| r.window_spread),
+        100.0 * worst_of(|r| r.rel_error_viscous_relaxing.abs()),
+        100.0 * worst_of(|r| r.window_spread_relaxing)
     );
     if worst > DROPLET_BOUND {
-        bail!("droplet: period error {:.2}% above the {:.0}% bound", 100.0 * worst, 100.0 * DROPLET_BOUND);
+        bail!(
+            "droplet: period error {:.2}% against linear theory, above the {:.0}% bound",
+            100.0 * worst,
+            100.0 * DROPLET_BOUND
+        );
     }
     Ok(())
 }
@@ -887,9 +899,14 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     );
     println!("history                        offset    from 0.25  0.5       0.75      1.0       spread   decay/s  beta/s   rms");
     let mut csv_text = String::from("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms\n");
+    let mut linear_csv = String::from("run,err_0,err_025,err_05,spread,amplitude,offset,rms,history_error\n");
+    let mut linear_rows = Vec::new();
     let mut charts = Vec::new();
+    let t_last = histories.iter().filter_map(|(_, t, _)| t.last().copied()).fold(0.0, f64::max);
+    let reference = droplet::reference_history(&sc, sigma, t_last)?;
     for (label, t, d) in &histories {
         let fits = droplet::refit(t, d, t_lamb, t_visc);
+        let clock = reference.as_ref().map(|h| droplet::linear_clock(t, d, t_lamb, h));
         // the history and both fits from 0.25 T_Lamb, over T_Lamb
         let mut series = vec![plots::Series {
             label: "recorded deformation".into(),
@@ -910,11 +927,34 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
                 });
             }
         }
+        if let (Some(h), Some(c)) = (&reference, &clock) {
+            series.push(plots::Series {
+                label: format!("linear theory, same start (clock fit: {:+.1}%)", 100.0 * c.rel_error[0]),
+                points: t.iter().map(|&t| (t / t_lamb, h.eval(t))).collect(),
+                style: plots::Style::Line,
+            });
+            let f = c.fit;
+            let cells: Vec<String> = [
+                c.rel_error[0],
+                c.rel_error[1],
+                c.rel_error[2],
+                c.window_spread,
+                f.map_or(f64::NAN, |f| f.amplitude),
+                f.map_or(f64::NAN, |f| f.offset),
+                f.map_or(f64::NAN, |f| f.rms),
+                c.history_error,
+            ]
+            .iter()
+            .map(|x| format!("{x:.6e}"))
+            .collect();
+            linear_csv.push_str(&format!("{},{}\n", label.replace(',', ";"), cells.join(",")));
+            linear_rows.push((label.clone(), *c));
+        }
         let png = out.join(format!("droplet_refit_{label}.png"));
         plots::line_chart(
             &png,
             &plots::Chart {
-                title: format!("{label}: period fits from 0.25 T_Lamb"),
+                title: format!("{label}: linear theory from 0, period fits from 0.25 T_Lamb"),
                 x_label: "t / T_Lamb".into(),
                 y_label: "deformation (Sxx - Syy)/(Sxx + Syy)".into(),
                 series,
@@ -938,6 +978,31 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         }
     }
     crate::output::write_atomic(&out.join("droplet_refit.csv"), csv_text.as_bytes())?;
+    if reference.is_some() {
+        println!(
+            "clock against linear theory (the validation's verdict), D ~ A D_lin(t/s) + c: s - 1 from fit starts \
+             0 / 0.25 / 0.5 T_Lamb"
+        );
+        println!("history                        from 0     0.25      0.5       spread   A      c          rms       D-D_lin");
+        for (label, c) in &linear_rows {
+            let f = c.fit;
+            println!(
+                "{:<30} {:<+10.4} {:<+9.4} {:<+9.4} {:<8.4} {:<6.3} {:<+10.2e} {:<9.2e} {:.3}",
+                label,
+                c.rel_error[0],
+                c.rel_error[1],
+                c.rel_error[2],
+                c.window_spread,
+                f.map_or(f64::NAN, |f| f.amplitude),
+                f.map_or(f64::NAN, |f| f.offset),
+                f.map_or(f64::NAN, |f| f.rms),
+                c.history_error
+            );
+        }
+        crate::output::write_atomic(&out.join("droplet_refit_linear.csv"), linear_csv.as_bytes())?;
+    } else {
+        println!("no linear reference: the scene given does not start from eq. 18 (initial_velocity.kind)");
+    }
     println!(
         "written {} and {} chart(s) droplet_refit_<history>.png",
         out.join("droplet_refit.csv").display(),

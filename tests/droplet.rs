@@ -3,7 +3,9 @@
 //! sigma = 1 N/m, 2.5 Lamb periods, on every backend present.
 //!
 //! Reference: the period of the viscous mode-2 normal mode (`droplet::viscous_mode`), 7.9% longer
-//! than Lamb's inviscid period at this case's Ohnesorge number 0.235. This size is
+//! than Lamb's inviscid period at this case's Ohnesorge number 0.235, by the damped-sine fit; and
+//! the whole deformation history of linear theory from the same start (`linear_drop`), against
+//! which the validation now measures the SPH clock. This size is
 //! under-resolved (the drop's radius is 3.75 smoothing lengths): it measures +8.9% on
 //! the CPU backend, where 60 x 60 and 80 x 80 measure +2.2% and +0.6% (docs/validation.md,
 //! `sphgpu validate droplet --resolution N`). So the test is a regression band round the
@@ -52,6 +54,23 @@ per_backend!(lamb_period_at_40x40, |opts| {
     );
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
+    // the validation's verdict since session 29: the clock against the linearised initial-value
+    // solution of the same drop and start. Measured -5.5% on the CPU at this size (the committed
+    // 40 x 40 history, `sphgpu validate droplet --refit`), spread 1.5% over the fit starts; the
+    // band is the same +-3 points, and the spread and the distance from linear theory must stay
+    // those of a run that follows it (a drop that stops swinging gives D - D_lin ~ 0.3 and more)
+    eprintln!(
+        "  linear theory: clock {:+.4}, spread {:.4}, amplitude {:.3}, rms(D - D_lin)/peak {:.3}",
+        r.rel_error_linear, r.window_spread_linear, r.amplitude_linear, r.history_error
+    );
+    assert!(
+        (r.rel_error_linear + 0.055).abs() <= 0.03,
+        "clock against linear theory {:+.4}, measured -0.055",
+        r.rel_error_linear
+    );
+    assert!(r.window_spread_linear < 0.03, "clock spread {:.4}", r.window_spread_linear);
+    assert!((0.8..1.25).contains(&r.amplitude_linear), "amplitude {:.3} of linear theory's", r.amplitude_linear);
+    assert!(r.history_error < 0.25, "rms(D - D_lin) {:.3} of the peak, measured 0.148", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);

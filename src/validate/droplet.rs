@@ -12,9 +12,15 @@
 //! The case has Ohnesorge number Oh = mu_D / sqrt(rho_D sigma R) = sqrt(0.055) = 0.235, where
 //! viscosity is not a small correction: the mode-2 normal mode of a viscous 2D drop
 //! ([`viscous_mode`]) has a period 7.9% longer than Lamb's and loses 85% of its amplitude per
-//! period. That is the reference the solver is validated against; the error against Lamb is
-//! reported beside it.
+//! period. That is the reference period; the error against Lamb is reported beside it.
+//!
+//! Since session 29 the verdict compares the whole history with linear theory's from the same
+//! start ([`super::linear_drop`]): the SPH clock s of the fit D(t) ~ A D_lin(t / s) + c
+//! ([`linear_clock`]) gives the period s T_visc, with the start's aperiodic part modelled
+//! instead of skipped. The damped-sine fits are still reported: on linear theory's own history
+//! they find T_visc to 0.06% (docs/validation.md).
 
+use super::linear_drop;
 use crate::backend::{Backend, Diagnostics, Snapshot};
 use crate::output::{self, csv, plots};
 use crate::scene::Scene;
@@ -37,6 +43,11 @@ pub const FIT_START: f64 = 0.25;
 /// Further fit starts (in Lamb periods) whose periods give [`DropletResult::window_spread`]: how
 /// much the period depends on how much of the start-up transient the fit sees.
 pub const FIT_STARTS_SPREAD: [f64; 2] = [0.5, 0.75];
+
+/// Fit starts (in Lamb periods) of the clock fit against the linear reference: the first judges,
+/// the range over all three is [`DropletResult::window_spread_linear`]. From t = 0, since the
+/// reference holds the start.
+pub const LINEAR_FIT_STARTS: [f64; 3] = [0.0, 0.25, 0.5];
 
 /// Lamb's mode-2 period (s) of a 2D drop: 2 pi sqrt(R^3 (rho_D + rho_G) / (6 sigma)).
 pub fn lamb_period(r: f64, rho_d: f64, rho_g: f64, sigma: f64) -> f64 {
@@ -636,8 +647,25 @@ pub struct DropletResult {
     pub rel_error: f64,
     /// Period of the viscous mode-2 normal mode ([`viscous_mode`]) (s).
     pub period_viscous: f64,
-    /// (T_sph - T_viscous) / T_viscous: what the validation bounds.
+    /// (T_sph - T_viscous) / T_viscous by the damped-sine fit (constant offset) from a quarter
+    /// Lamb period on: the validation's verdict up to session 28, reported beside
+    /// [`DropletResult::rel_error_linear`].
     pub rel_error_viscous: f64,
+    /// The SPH history's clock against the linearised initial-value solution of the same drop
+    /// and start ([`super::linear_drop`]): s - 1 of the fit D(t) ~ A D_lin(t / s) + c over the
+    /// whole run ([`linear_clock`]). A history that is the reference's stretched in time by s
+    /// has the period s T_visc, so this is the period error against the viscous mode with the
+    /// start's aperiodic part modelled exactly: what the validation bounds. NaN where the
+    /// scene has no eq. 18 start.
+    pub rel_error_linear: f64,
+    /// Range of s over the fit starts [`LINEAR_FIT_STARTS`]: the error estimate of
+    /// `rel_error_linear`, as `window_spread` is of the damped-sine fit's.
+    pub window_spread_linear: f64,
+    /// The fitted amplitude A (1 when the SPH drop swings as far as linear theory's).
+    pub amplitude_linear: f64,
+    /// RMS of D_sph(t) - D_lin(t) with no fit, over the reference's largest |D|: how far the
+    /// recorded history lies from linear theory's, clock, amplitude and offset together.
+    pub history_error: f64,
     /// Range of the fitted period over the fit starts [`FIT_START`] and [`FIT_STARTS_SPREAD`]
     /// (max - min) / T_viscous: an error estimate of the period itself. A strongly damped mode
     /// (this case's amplitude falls to 15% in a period) leaves few cycles above the particle
@@ -666,6 +694,9 @@ pub struct DropletResult {
     pub steps: u64,
     #[serde(skip)]
     pub history: Vec<Shape>,
+    /// The linear reference at the history's times (empty where the scene has none).
+    #[serde(skip)]
+    pub reference: Vec<f64>,
     #[serde(skip)]
     pub snapshots: Vec<Snapshot>,
 }
@@ -727,6 +758,9 @@ pub fn run_numbers(
     };
     let relaxed = relaxing.fit;
     let (period, decay) = (fit.period, fit.decay);
+    let reference = reference_history(&sc, sigma, t.last().copied().unwrap_or(0.0))?;
+    let clock = reference.as_ref().map_or(LinearClock::none(), |h| linear_clock(&t, &dd, t_lamb, h));
+    let reference = reference.map_or(Vec::new(), |h| t.iter().map(|&t| h.eval(t)).collect());
     let last = &res.last;
     let sh = shape(last, 1);
     let (gas_in, drop_out) = mixing(last, &sh, 1, 1.5 * dr);
@@ -742,6 +776,10 @@ pub fn run_numbers(
         period_viscous: t_visc,
         rel_error_viscous: (period - t_visc) / t_visc,
         window_spread: constant.window_spread,
+        rel_error_linear: clock.rel_error[0],
+        window_spread_linear: clock.window_spread,
+        amplitude_linear: clock.fit.map_or(f64::NAN, |f| f.amplitude),
+        history_error: clock.history_error,
         fit_rms: fit.rms,
         period_relaxing: relaxed.map_or(f64::NAN, |f| f.period),
         rel_error_viscous_relaxing: relaxing.rel_error_viscous[0],
@@ -757,6 +795,7 @@ pub fn run_numbers(
         wall_seconds: res.summary.wall_seconds,
         steps: res.summary.steps,
         history,
+        reference,
         snapshots: snaps,
     })
 }
@@ -840,6 +879,64 @@ pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
     Ok((t_lamb, t_visc, decay))
 }
 
+/// The linearised initial-value solution ([`super::linear_drop`]) of a droplet scene's drop and
+/// eq. 18 start at surface tension `sigma`, to `t_end` (s) over the slowest clock the fit
+/// searches; None when the scene does not start from eq. 18 (a drop at rest has no history).
+pub fn reference_history(sc: &Scene, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
+    let iv = &sc.initial_velocity;
+    if iv.kind != "drop_mode2" || !(t_end > 0.0) {
+        return Ok(None);
+    }
+    let drop = linear_drop::LinearDrop {
+        radius: R_OVER_L * sc.domain.size[0],
+        density: sc.phases[1].density,
+        viscosity: sc.phases[1].viscosity,
+        sigma,
+        u0: iv.amplitude,
+        r0: iv.r0,
+    };
+    drop.history(t_end / linear_drop::SCALE_RANGE.0 * 1.001).map(Some)
+}
+
+/// The clock fit of a history against the linear reference ([`reference_history`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearClock {
+    /// s - 1 from each of [`LINEAR_FIT_STARTS`] (NaN where none fits).
+    pub rel_error: [f64; 3],
+    /// Range of those (NaN when the first does not fit).
+    pub window_spread: f64,
+    /// The fit from t = 0.
+    pub fit: Option<linear_drop::ScaleFit>,
+    /// RMS of D - D_lin with no fit, over max |D_lin| (see [`DropletResult::history_error`]).
+    pub history_error: f64,
+}
+
+impl LinearClock {
+    fn none() -> LinearClock {
+        LinearClock { rel_error: [f64::NAN; 3], window_spread: f64::NAN, fit: None, history_error: f64::NAN }
+    }
+}
+
+/// Fit the clock of the history (`t`, `d`) against `reference` from each of [`LINEAR_FIT_STARTS`]
+/// (in units of `t_lamb`).
+pub fn linear_clock(t: &[f64], d: &[f64], t_lamb: f64, reference: &linear_drop::History) -> LinearClock {
+    let fits = LINEAR_FIT_STARTS.map(|s| linear_drop::fit_time_scale(t, d, s * t_lamb, reference));
+    let rel_error = fits.map(|f| f.map_or(f64::NAN, |f| f.scale - 1.0));
+    let fitted: Vec<f64> = rel_error.iter().copied().filter(|e| e.is_finite()).collect();
+    let window_spread = if fits[0].is_some() {
+        fitted.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)) - fitted.iter().fold(f64::INFINITY, |a, &b| a.min(b))
+    } else {
+        f64::NAN
+    };
+    let sq: Vec<f64> = t.iter().zip(d).map(|(&t, &d)| (d - reference.eval(t)).powi(2)).collect();
+    let history_error = if sq.iter().all(|x| x.is_finite()) && !sq.is_empty() && reference.peak() > 0.0 {
+        (sq.iter().sum::<f64>() / sq.len() as f64).sqrt() / reference.peak()
+    } else {
+        f64::NAN
+    };
+    LinearClock { rel_error, window_spread, fit: fits[0], history_error }
+}
+
 /// A deformation history as droplet_history_sigma*.csv holds it: t, t/T_Lamb, deformation.
 fn history_csv(history: &[Shape], t_lamb: f64) -> String {
     let rows: Vec<Vec<f64>> = history.iter().map(|h| vec![h.t, h.t / t_lamb, h.deformation]).collect();
@@ -872,6 +969,10 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 r.window_spread_relaxing,
                 r.relax_rate,
                 r.fit_rms_relaxing,
+                r.rel_error_linear,
+                r.window_spread_linear,
+                r.amplitude_linear,
+                r.history_error,
             ]
         })
         .collect();
@@ -898,6 +999,10 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 "window_spread_relaxing",
                 "relax_rate",
                 "fit_rms_relaxing",
+                "rel_error_linear",
+                "window_spread_linear",
+                "amplitude_linear",
+                "history_error",
             ],
             &rows,
         )
@@ -930,7 +1035,16 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                     style: plots::Style::Line,
                 },
                 plots::Series {
-                    label: "sphgpu".into(),
+                    label: "sphgpu: s T_visc, s its clock against linear theory".into(),
+                    points: results
+                        .iter()
+                        .filter(|r| r.rel_error_linear.is_finite())
+                        .map(|r| (r.sigma, (1.0 + r.rel_error_linear) * r.period_viscous))
+                        .collect(),
+                    style: plots::Style::Points,
+                },
+                plots::Series {
+                    label: "sphgpu: damped-sine fit".into(),
                     points: results.iter().map(|r| (r.sigma, r.period_sph)).collect(),
                     style: plots::Style::Points,
                 },
@@ -938,7 +1052,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
             ..Default::default()
         },
     )?;
-    let series: Vec<plots::Series> = results
+    let mut series: Vec<plots::Series> = results
         .iter()
         .map(|r| plots::Series {
             label: format!("sigma = {}", r.sigma),
@@ -946,6 +1060,14 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
             style: plots::Style::Line,
         })
         .collect();
+    // one reference curve: every sigma of a sweep is the same flow in other units
+    if let Some(r) = results.iter().find(|r| !r.reference.is_empty()) {
+        series.push(plots::Series {
+            label: "linear theory (same start)".into(),
+            points: r.history.iter().zip(&r.reference).map(|(h, d)| (h.t / r.period_lamb, *d)).collect(),
+            style: plots::Style::Dashed,
+        });
+    }
     plots::line_chart(
         &dir.join("droplet_deformation.png"),
         &plots::Chart {
@@ -961,6 +1083,15 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
             &dir.join(format!("droplet_history_sigma{}.csv", r.sigma)),
             history_csv(&r.history, r.period_lamb).as_bytes(),
         )?;
+        if !r.reference.is_empty() {
+            // the same format, so `--refit` reads it too (and finds s = 1)
+            let lin: Vec<Shape> =
+                r.history.iter().zip(&r.reference).map(|(h, d)| Shape { deformation: *d, ..*h }).collect();
+            output::write_atomic(
+                &dir.join(format!("droplet_reference_sigma{}.csv", r.sigma)),
+                history_csv(&lin, r.period_lamb).as_bytes(),
+            )?;
+        }
     }
     if let Some(r) = results.iter().find(|r| !r.snapshots.is_empty()) {
         let rr = R_OVER_L;

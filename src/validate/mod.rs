@@ -5,3 +5,4 @@ pub mod cavity;
 pub mod dambreak;
 pub mod droplet;
 pub mod interp;
+pub mod linear_drop;
