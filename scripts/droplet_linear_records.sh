@@ -20,7 +20,7 @@ refit() { # OUT_CSV EXTRA_ARGS... -- NAME=FILE...
   rm -rf "$W/h" "$W/o"; mkdir -p "$W/h"
   local refits=()
   for nf in "$@"; do cp "$R/${nf#*=}" "$W/h/${nf%%=*}.csv"; refits+=(--refit "$W/h/${nf%%=*}.csv"); done
-  "$S" validate droplet "${refits[@]}" "${args[@]}" --out "$W/o" | sed -n '/clock against/,$p'
+  "$S" validate droplet "${refits[@]}" "${args[@]}" --out "$W/o" | sed -n '/the fitted linear drop/,$p'
   cp "$W/o/droplet_refit_linear.csv" "$R/$out"
 }
 # the reference itself, from the shortest run that writes it (24 across, 3 periods, ~20 s)

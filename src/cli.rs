@@ -737,11 +737,12 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// Droplet validation bound on |s - 1|, s the clock of the SPH history against the linearised
-/// initial-value solution of the same drop and start (its period is s T_visc, T_visc the viscous
-/// normal mode's period): the issue's 3% target, held against the viscous reference, since at
-/// this case's Ohnesorge number 0.235 Lamb's inviscid period is itself 7.9% short (see
-/// validate::droplet and validate::linear_drop).
+/// Droplet validation bound on the period error of the linear drop fitted to the SPH history
+/// (the linearised initial-value solution of the same start with a fitted viscosity and time
+/// scale, validate::linear_drop::fit_drop) against T_visc, the viscous normal mode's period: the
+/// issue's 3% target, held against the viscous reference, since at this case's Ohnesorge number
+/// 0.235 Lamb's inviscid period is itself 7.9% short. The spread over fit starts must also stay
+/// under it.
 pub const DROPLET_BOUND: f64 = 0.03;
 
 fn validate_droplet(a: &ValidateArgs) -> Result<()> {
@@ -772,7 +773,7 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     on_interrupt_checkpoint();
     let mut results = Vec::new();
     println!(
-        "sigma    N      T_visc (s)  clock vs linear: error  spread   A     D-D_lin  damped sine: T_sph (s)  error    \
+        "sigma    N      T_visc (s)  linear drop: error  spread   s       m      A      D-D_lin  damped sine: error  \
          spread   relaxing  T_Lamb (s)  vs Lamb  decay/visc  gas in  drop out  wall s"
     );
     for (k, &sg) in sigmas.iter().enumerate() {
@@ -789,16 +790,17 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
                 }
             })?;
         println!(
-            "{:<8} {:<6} {:<11.5} {:<+22.4} {:<8.4} {:<5.2} {:<8.3} {:<23.5} {:<+8.4} {:<8.4} {:<+9.4} {:<11.5} {:<+8.4} \
-             {:<11.3} {:<7} {:<9} {:.1}",
+            "{:<8} {:<6} {:<11.5} {:<+19.4} {:<8.4} {:<7.4} {:<6.3} {:<6.3} {:<8.3} {:<+19.4} {:<8.4} {:<+9.4} {:<11.5} \
+             {:<+8.4} {:<11.3} {:<7} {:<9} {:.1}",
             sg,
             r.particles,
             r.period_viscous,
             r.rel_error_linear,
             r.window_spread_linear,
+            r.time_scale,
+            r.viscosity_factor,
             r.amplitude_linear,
             r.history_error,
-            r.period_sph,
             r.rel_error_viscous,
             r.window_spread,
             r.rel_error_viscous_relaxing,
@@ -822,15 +824,28 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     // NaN (no fit) propagates through max as the other operand: count it as unbounded
     let nan_inf = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
     let worst_of = |f: fn(&droplet::DropletResult) -> f64| results.iter().map(|r| nan_inf(f(r))).fold(0.0, f64::max);
+    if let Some(r) = results.iter().find(|r| r.rel_error_linear.is_nan() && r.history_error.is_nan()) {
+        bail!(
+            "droplet sigma = {}: the scene has no eq. 18 start (initial_velocity.kind = \"drop_mode2\"), so there is no \
+             linear history to judge its period against; drop the --set that changes it",
+            r.sigma
+        );
+    }
     let worst = worst_of(|r| r.rel_error_linear.abs());
     let spread = worst_of(|r| r.window_spread_linear);
+    // an amplitude far from linear theory's (or inverted) is not the same oscillation
+    let odd: Vec<String> = results
+        .iter()
+        .filter(|r| !(AMPLITUDE_RANGE.0..=AMPLITUDE_RANGE.1).contains(&r.amplitude_linear))
+        .map(|r| format!("sigma {}: A = {:.3}", r.sigma, r.amplitude_linear))
+        .collect();
     println!(
-        "worst period (clock) error against linear theory {:.2}% (bound {:.0}%); it moves by up to {:.1}% with the \
-         fit's start{}; output in {}",
+        "worst period error of the fitted linear drop against the viscous mode {:.2}% (bound {:.0}%); it moves by up \
+         to {:.1}% with the fit's start{}; output in {}",
         100.0 * worst,
         100.0 * DROPLET_BOUND,
         100.0 * spread,
-        if spread > DROPLET_BOUND { " (more than the bound: the error figure is inconclusive)" } else { "" },
+        if spread > DROPLET_BOUND { " (more than the bound: undecided, which does not pass)" } else { "" },
         out.display()
     );
     println!(
@@ -842,14 +857,31 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
         100.0 * worst_of(|r| r.window_spread_relaxing)
     );
     if worst > DROPLET_BOUND {
+        bail!("droplet: period error {:.2}% above the {:.0}% bound", 100.0 * worst, 100.0 * DROPLET_BOUND);
+    }
+    if spread > DROPLET_BOUND {
         bail!(
-            "droplet: period error {:.2}% against linear theory, above the {:.0}% bound",
-            100.0 * worst,
+            "droplet: the period moves by {:.1}% with the fit's start, more than the {:.0}% bound: the history does not \
+             decide it",
+            100.0 * spread,
             100.0 * DROPLET_BOUND
+        );
+    }
+    if !odd.is_empty() {
+        bail!(
+            "droplet: the fitted amplitude is outside [{}, {}] of linear theory's ({}): the history is not the same \
+             oscillation",
+            AMPLITUDE_RANGE.0,
+            AMPLITUDE_RANGE.1,
+            odd.join(", ")
         );
     }
     Ok(())
 }
+
+/// The fitted amplitude a droplet pass needs, relative to linear theory's: a history swinging
+/// less than half or more than twice as far (or inverted) is not the oscillation the fit assumes.
+pub const AMPLITUDE_RANGE: (f64, f64) = (0.5, 2.0);
 
 /// The droplet's dimensionless numbers from --ca / --ca2-over-we (the paper's where not given).
 fn droplet_numbers(a: &ValidateArgs) -> Result<crate::validate::droplet::Numbers> {
@@ -897,16 +929,26 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         "references: T_Lamb {t_lamb:.6} s, T_visc {t_visc:.6} s (sigma {sigma}); errors against T_visc from fit \
          starts 0.25 / 0.5 / 0.75 / 1 T_Lamb"
     );
+    println!(
+        "(only T_Lamb is checked against the histories: the viscosity, u0 and r0 of the linear reference are the \
+         scene's given here, so pass the runs' --ca, --ca2-over-we and --set values)"
+    );
     println!("history                        offset    from 0.25  0.5       0.75      1.0       spread   decay/s  beta/s   rms");
     let mut csv_text = String::from("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms\n");
-    let mut linear_csv = String::from("run,err_0,err_025,err_05,spread,amplitude,offset,rms,history_error\n");
+    let mut linear_csv = String::from(
+        "run,err_0,err_025,err_05,spread,time_scale,viscosity_factor,amplitude,offset,rms,decay,history_error\n",
+    );
     let mut linear_rows = Vec::new();
     let mut charts = Vec::new();
     let t_last = histories.iter().filter_map(|(_, t, _)| t.last().copied()).fold(0.0, f64::max);
     let reference = droplet::reference_history(&sc, sigma, t_last)?;
+    let drop = droplet::reference_drop(&sc, sigma);
     for (label, t, d) in &histories {
         let fits = droplet::refit(t, d, t_lamb, t_visc);
-        let clock = reference.as_ref().map(|h| droplet::linear_clock(t, d, t_lamb, h));
+        let clock = match &drop {
+            Some(p) => Some(droplet::linear_clock(t, d, t_lamb, t_visc, p, reference.as_ref())?),
+            None => None,
+        };
         // the history and both fits from 0.25 T_Lamb, over T_Lamb
         let mut series = vec![plots::Series {
             label: "recorded deformation".into(),
@@ -929,7 +971,7 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         }
         if let (Some(h), Some(c)) = (&reference, &clock) {
             series.push(plots::Series {
-                label: format!("linear theory, same start (clock fit: {:+.1}%)", 100.0 * c.rel_error[0]),
+                label: format!("linear theory, same start (fitted drop: {:+.1}% vs T_visc)", 100.0 * c.rel_error[0]),
                 points: t.iter().map(|&t| (t / t_lamb, h.eval(t))).collect(),
                 style: plots::Style::Line,
             });
@@ -939,13 +981,16 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
                 c.rel_error[1],
                 c.rel_error[2],
                 c.window_spread,
-                f.map_or(f64::NAN, |f| f.amplitude),
-                f.map_or(f64::NAN, |f| f.offset),
-                f.map_or(f64::NAN, |f| f.rms),
+                f.map_or(f64::NAN, |f| f.clock.scale),
+                f.map_or(f64::NAN, |f| f.viscosity_factor),
+                f.map_or(f64::NAN, |f| f.clock.amplitude),
+                f.map_or(f64::NAN, |f| f.clock.offset),
+                f.map_or(f64::NAN, |f| f.clock.rms),
+                f.map_or(f64::NAN, |f| f.decay),
                 c.history_error,
             ]
             .iter()
-            .map(|x| format!("{x:.6e}"))
+            .map(|x| if x.is_finite() { format!("{x:.6e}") } else { "no fit".to_string() })
             .collect();
             linear_csv.push_str(&format!("{},{}\n", label.replace(',', ";"), cells.join(",")));
             linear_rows.push((label.clone(), *c));
@@ -980,22 +1025,25 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     crate::output::write_atomic(&out.join("droplet_refit.csv"), csv_text.as_bytes())?;
     if reference.is_some() {
         println!(
-            "clock against linear theory (the validation's verdict), D ~ A D_lin(t/s) + c: s - 1 from fit starts \
-             0 / 0.25 / 0.5 T_Lamb"
+            "the fitted linear drop (the validation's verdict), D ~ A D_lin[m mu](t/s) + c: its period against T_visc \
+             from fit starts 0 / 0.25 / 0.5 T_Lamb"
         );
-        println!("history                        from 0     0.25      0.5       spread   A      c          rms       D-D_lin");
+        println!(
+            "history                        from 0     0.25      0.5       spread   s       m      A      rms       D-D_lin"
+        );
         for (label, c) in &linear_rows {
             let f = c.fit;
             println!(
-                "{:<30} {:<+10.4} {:<+9.4} {:<+9.4} {:<8.4} {:<6.3} {:<+10.2e} {:<9.2e} {:.3}",
+                "{:<30} {:<+10.4} {:<+9.4} {:<+9.4} {:<8.4} {:<7.4} {:<6.3} {:<6.3} {:<9.2e} {:.3}",
                 label,
                 c.rel_error[0],
                 c.rel_error[1],
                 c.rel_error[2],
                 c.window_spread,
-                f.map_or(f64::NAN, |f| f.amplitude),
-                f.map_or(f64::NAN, |f| f.offset),
-                f.map_or(f64::NAN, |f| f.rms),
+                f.map_or(f64::NAN, |f| f.clock.scale),
+                f.map_or(f64::NAN, |f| f.viscosity_factor),
+                f.map_or(f64::NAN, |f| f.clock.amplitude),
+                f.map_or(f64::NAN, |f| f.clock.rms),
                 c.history_error
             );
         }

@@ -185,6 +185,8 @@ fn format_value(v: &serde_json::Value, f: &str) -> Result<String> {
         (Value::Bool(b), "pf") => (if *b { "pass" } else { "FAIL" }).to_string(),
         (Value::Bool(b), _) => (if *b { "yes" } else { "no" }).to_string(),
         (Value::String(s), "") | (Value::String(s), "pf") => s.clone(),
+        // a fit that found nothing (droplet_refit_linear.csv) stays a word under any format
+        (Value::String(s), _) if s.trim() == "no fit" => "no fit".to_string(),
         (Value::String(s), f) => {
             // a CSV cell under a numeric format
             let x: f64 = s.trim().parse().map_err(|_| anyhow!("`{s}` is not a number (format `{f}`)"))?;

@@ -54,22 +54,29 @@ per_backend!(lamb_period_at_40x40, |opts| {
     );
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
-    // the validation's verdict since session 29: the clock against the linearised initial-value
-    // solution of the same drop and start. Measured -5.5% on the CPU at this size (the committed
-    // 40 x 40 history, `sphgpu validate droplet --refit`), spread 1.5% over the fit starts; the
-    // band is the same +-3 points, and the spread and the distance from linear theory must stay
-    // those of a run that follows it (a drop that stops swinging gives D - D_lin ~ 0.3 and more)
+    // the validation's verdict since session 29: the period of the linear drop (same start,
+    // fitted viscosity and time scale) that best reproduces the history. Measured -6.0% on the
+    // CPU at this size (the committed 40 x 40 history, `sphgpu validate droplet --refit`), spread
+    // 1.7% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
+    // figure sat 1.2 points from the CPU's at this size), and the spread, the amplitude and the
+    // distance from linear theory must stay those of a run that follows it
     eprintln!(
-        "  linear theory: clock {:+.4}, spread {:.4}, amplitude {:.3}, rms(D - D_lin)/peak {:.3}",
-        r.rel_error_linear, r.window_spread_linear, r.amplitude_linear, r.history_error
+        "  linear drop: period error {:+.4}, spread {:.4}, s {:.4}, m {:.3}, A {:.3}, rms(D - D_lin)/peak {:.3}",
+        r.rel_error_linear,
+        r.window_spread_linear,
+        r.time_scale,
+        r.viscosity_factor,
+        r.amplitude_linear,
+        r.history_error
     );
     assert!(
-        (r.rel_error_linear + 0.055).abs() <= 0.03,
-        "clock against linear theory {:+.4}, measured -0.055",
+        (r.rel_error_linear + 0.060).abs() <= 0.03,
+        "period error of the fitted linear drop {:+.4}, measured -0.060",
         r.rel_error_linear
     );
-    assert!(r.window_spread_linear < 0.03, "clock spread {:.4}", r.window_spread_linear);
-    assert!((0.8..1.25).contains(&r.amplitude_linear), "amplitude {:.3} of linear theory's", r.amplitude_linear);
+    assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
+    let (lo, hi) = sphgpu::cli::AMPLITUDE_RANGE;
+    assert!((lo..=hi).contains(&r.amplitude_linear), "amplitude {:.3} of linear theory's", r.amplitude_linear);
     assert!(r.history_error < 0.25, "rms(D - D_lin) {:.3} of the peak, measured 0.148", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);

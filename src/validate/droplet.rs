@@ -15,10 +15,11 @@
 //! period. That is the reference period; the error against Lamb is reported beside it.
 //!
 //! Since session 29 the verdict compares the whole history with linear theory's from the same
-//! start ([`super::linear_drop`]): the SPH clock s of the fit D(t) ~ A D_lin(t / s) + c
-//! ([`linear_clock`]) gives the period s T_visc, with the start's aperiodic part modelled
-//! instead of skipped. The damped-sine fits are still reported: on linear theory's own history
-//! they find T_visc to 0.06% (docs/validation.md).
+//! start ([`super::linear_drop`]): the linear drop of the same start whose history best matches
+//! the SPH's, D(t) ~ A D_lin[m mu](t / s) + c ([`linear_clock`]), is the SPH drop's effective
+//! surface tension and viscosity, and its normal mode's period is the SPH period, with the
+//! start's aperiodic part modelled instead of skipped. The damped-sine fits are still reported:
+//! on linear theory's own history they find T_visc to 0.06% (docs/validation.md).
 
 use super::linear_drop;
 use crate::backend::{Backend, Diagnostics, Snapshot};
@@ -651,20 +652,25 @@ pub struct DropletResult {
     /// Lamb period on: the validation's verdict up to session 28, reported beside
     /// [`DropletResult::rel_error_linear`].
     pub rel_error_viscous: f64,
-    /// The SPH history's clock against the linearised initial-value solution of the same drop
-    /// and start ([`super::linear_drop`]): s - 1 of the fit D(t) ~ A D_lin(t / s) + c over the
-    /// whole run ([`linear_clock`]). A history that is the reference's stretched in time by s
-    /// has the period s T_visc, so this is the period error against the viscous mode with the
-    /// start's aperiodic part modelled exactly: what the validation bounds. NaN where the
-    /// scene has no eq. 18 start.
+    /// Period error against the viscous mode of the linear drop fitted to the whole history
+    /// ([`linear_clock`], [`linear_drop::fit_drop`]): D(t) ~ A D_lin[m mu](t / s) + c, the
+    /// linearised initial-value solution of the same start with the viscosity m mu and time
+    /// scale s, whose normal mode has the period s T_visc(m mu). The start's aperiodic part is
+    /// modelled rather than skipped, and period and damping are fitted separately. What the
+    /// validation bounds. NaN where no fit is found.
     pub rel_error_linear: f64,
-    /// Range of s over the fit starts [`LINEAR_FIT_STARTS`]: the error estimate of
-    /// `rel_error_linear`, as `window_spread` is of the damped-sine fit's.
+    /// Range of that error over the fit starts [`LINEAR_FIT_STARTS`] (NaN unless all three fit):
+    /// its error estimate; a pass needs it under the bound too.
     pub window_spread_linear: f64,
-    /// The fitted amplitude A (1 when the SPH drop swings as far as linear theory's).
+    /// The fit's time scale s, viscosity factor m and amplitude A (1 when the SPH drop swings as
+    /// far as linear theory's of that viscosity).
+    pub time_scale: f64,
+    pub viscosity_factor: f64,
     pub amplitude_linear: f64,
+    /// Decay rate of the fitted drop's normal mode (1/s).
+    pub decay_linear: f64,
     /// RMS of D_sph(t) - D_lin(t) with no fit, over the reference's largest |D|: how far the
-    /// recorded history lies from linear theory's, clock, amplitude and offset together.
+    /// recorded history lies from linear theory's for the scene's own numbers.
     pub history_error: f64,
     /// Range of the fitted period over the fit starts [`FIT_START`] and [`FIT_STARTS_SPREAD`]
     /// (max - min) / T_viscous: an error estimate of the period itself. A strongly damped mode
@@ -758,8 +764,12 @@ pub fn run_numbers(
     };
     let relaxed = relaxing.fit;
     let (period, decay) = (fit.period, fit.decay);
-    let reference = reference_history(&sc, sigma, t.last().copied().unwrap_or(0.0))?;
-    let clock = reference.as_ref().map_or(LinearClock::none(), |h| linear_clock(&t, &dd, t_lamb, h));
+    let t_last = t.last().copied().unwrap_or(0.0);
+    let reference = reference_history(&sc, sigma, t_last)?;
+    let clock = match reference_drop(&sc, sigma) {
+        Some(drop) => linear_clock(&t, &dd, t_lamb, t_visc, &drop, reference.as_ref())?,
+        None => LinearClock::none(),
+    };
     let reference = reference.map_or(Vec::new(), |h| t.iter().map(|&t| h.eval(t)).collect());
     let last = &res.last;
     let sh = shape(last, 1);
@@ -778,7 +788,10 @@ pub fn run_numbers(
         window_spread: constant.window_spread,
         rel_error_linear: clock.rel_error[0],
         window_spread_linear: clock.window_spread,
-        amplitude_linear: clock.fit.map_or(f64::NAN, |f| f.amplitude),
+        time_scale: clock.fit.map_or(f64::NAN, |f| f.clock.scale),
+        viscosity_factor: clock.fit.map_or(f64::NAN, |f| f.viscosity_factor),
+        amplitude_linear: clock.fit.map_or(f64::NAN, |f| f.clock.amplitude),
+        decay_linear: clock.fit.map_or(f64::NAN, |f| f.decay),
         history_error: clock.history_error,
         fit_rms: fit.rms,
         period_relaxing: relaxed.map_or(f64::NAN, |f| f.period),
@@ -879,34 +892,40 @@ pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
     Ok((t_lamb, t_visc, decay))
 }
 
-/// The linearised initial-value solution ([`super::linear_drop`]) of a droplet scene's drop and
-/// eq. 18 start at surface tension `sigma`, to `t_end` (s) over the slowest clock the fit
-/// searches; None when the scene does not start from eq. 18 (a drop at rest has no history).
-pub fn reference_history(sc: &Scene, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
+/// The linear drop ([`super::linear_drop`]) of a droplet scene at surface tension `sigma`: its
+/// drop phase and eq. 18 start; None when the scene does not start from eq. 18 (a drop at rest
+/// has no history to compare).
+pub fn reference_drop(sc: &Scene, sigma: f64) -> Option<linear_drop::LinearDrop> {
     let iv = &sc.initial_velocity;
-    if iv.kind != "drop_mode2" || !(t_end > 0.0) {
-        return Ok(None);
-    }
-    let drop = linear_drop::LinearDrop {
+    (iv.kind == "drop_mode2").then(|| linear_drop::LinearDrop {
         radius: R_OVER_L * sc.domain.size[0],
         density: sc.phases[1].density,
         viscosity: sc.phases[1].viscosity,
         sigma,
         u0: iv.amplitude,
         r0: iv.r0,
-    };
-    drop.history(t_end / linear_drop::SCALE_RANGE.0 * 1.001).map(Some)
+    })
 }
 
-/// The clock fit of a history against the linear reference ([`reference_history`]).
+/// Linear theory's history for a droplet scene ([`reference_drop`]) to `t_end` (s) over the
+/// slowest clock the fits search; None without an eq. 18 start.
+pub fn reference_history(sc: &Scene, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
+    match reference_drop(sc, sigma) {
+        Some(d) if t_end > 0.0 => d.history(t_end / linear_drop::SCALE_RANGE.0 * 1.001).map(Some),
+        _ => Ok(None),
+    }
+}
+
+/// The linear-drop fit of a history ([`linear_clock`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinearClock {
-    /// s - 1 from each of [`LINEAR_FIT_STARTS`] (NaN where none fits).
+    /// (T_fit - T_visc) / T_visc from each of [`LINEAR_FIT_STARTS`] (NaN where none fits), T_fit
+    /// the fitted drop's normal-mode period.
     pub rel_error: [f64; 3],
-    /// Range of those (NaN when the first does not fit).
+    /// Range of those (NaN unless all three fit).
     pub window_spread: f64,
     /// The fit from t = 0.
-    pub fit: Option<linear_drop::ScaleFit>,
+    pub fit: Option<linear_drop::DropFit>,
     /// RMS of D - D_lin with no fit, over max |D_lin| (see [`DropletResult::history_error`]).
     pub history_error: f64,
 }
@@ -917,24 +936,38 @@ impl LinearClock {
     }
 }
 
-/// Fit the clock of the history (`t`, `d`) against `reference` from each of [`LINEAR_FIT_STARTS`]
-/// (in units of `t_lamb`).
-pub fn linear_clock(t: &[f64], d: &[f64], t_lamb: f64, reference: &linear_drop::History) -> LinearClock {
-    let fits = LINEAR_FIT_STARTS.map(|s| linear_drop::fit_time_scale(t, d, s * t_lamb, reference));
-    let rel_error = fits.map(|f| f.map_or(f64::NAN, |f| f.scale - 1.0));
-    let fitted: Vec<f64> = rel_error.iter().copied().filter(|e| e.is_finite()).collect();
-    let window_spread = if fits[0].is_some() {
-        fitted.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)) - fitted.iter().fold(f64::INFINITY, |a, &b| a.min(b))
+/// Fit the linear drop of `drop`'s start to the history (`t`, `d`) from each of
+/// [`LINEAR_FIT_STARTS`] (in units of `t_lamb`) and compare its period with `t_visc`; `reference`
+/// (the scene's own linear history, if computed) gives [`LinearClock::history_error`].
+pub fn linear_clock(
+    t: &[f64],
+    d: &[f64],
+    t_lamb: f64,
+    t_visc: f64,
+    drop: &linear_drop::LinearDrop,
+    reference: Option<&linear_drop::History>,
+) -> Result<LinearClock> {
+    let t_end = t.last().copied().unwrap_or(0.0);
+    let mut fits = [None; 3];
+    for (f, s) in fits.iter_mut().zip(LINEAR_FIT_STARTS) {
+        *f = linear_drop::fit_drop(t, d, s * t_lamb, drop, t_end)?;
+    }
+    let rel_error = fits.map(|f| f.map_or(f64::NAN, |f| f.period / t_visc - 1.0));
+    let window_spread = if rel_error.iter().all(|e| e.is_finite()) {
+        rel_error.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            - rel_error.iter().fold(f64::INFINITY, |a, &b| a.min(b))
     } else {
         f64::NAN
     };
-    let sq: Vec<f64> = t.iter().zip(d).map(|(&t, &d)| (d - reference.eval(t)).powi(2)).collect();
-    let history_error = if sq.iter().all(|x| x.is_finite()) && !sq.is_empty() && reference.peak() > 0.0 {
-        (sq.iter().sum::<f64>() / sq.len() as f64).sqrt() / reference.peak()
-    } else {
-        f64::NAN
-    };
-    LinearClock { rel_error, window_spread, fit: fits[0], history_error }
+    let history_error = reference.map_or(f64::NAN, |h| {
+        let sq: Vec<f64> = t.iter().zip(d).map(|(&t, &d)| (d - h.eval(t)).powi(2)).collect();
+        if sq.iter().all(|x| x.is_finite()) && !sq.is_empty() && h.peak() > 0.0 {
+            (sq.iter().sum::<f64>() / sq.len() as f64).sqrt() / h.peak()
+        } else {
+            f64::NAN
+        }
+    });
+    Ok(LinearClock { rel_error, window_spread, fit: fits[0], history_error })
 }
 
 /// A deformation history as droplet_history_sigma*.csv holds it: t, t/T_Lamb, deformation.
@@ -971,7 +1004,10 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 r.fit_rms_relaxing,
                 r.rel_error_linear,
                 r.window_spread_linear,
+                r.time_scale,
+                r.viscosity_factor,
                 r.amplitude_linear,
+                r.decay_linear,
                 r.history_error,
             ]
         })
@@ -1001,7 +1037,10 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 "fit_rms_relaxing",
                 "rel_error_linear",
                 "window_spread_linear",
+                "time_scale",
+                "viscosity_factor",
                 "amplitude_linear",
+                "decay_linear",
                 "history_error",
             ],
             &rows,
@@ -1035,7 +1074,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                     style: plots::Style::Line,
                 },
                 plots::Series {
-                    label: "sphgpu: s T_visc, s its clock against linear theory".into(),
+                    label: "sphgpu: the fitted linear drop's period".into(),
                     points: results
                         .iter()
                         .filter(|r| r.rel_error_linear.is_finite())
@@ -1048,7 +1087,10 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                     points: results.iter().map(|r| (r.sigma, r.period_sph)).collect(),
                     style: plots::Style::Points,
                 },
-            ],
+            ]
+            .into_iter()
+            .filter(|s| !s.points.is_empty())
+            .collect(),
             ..Default::default()
         },
     )?;

@@ -5,8 +5,9 @@
 //! rate, but the eq. 18 field is not that mode (its vorticity sits at r0 = R/4, deep inside the
 //! drop), so the deformation D(t) it starts also holds the aperiodic, vortical part of the
 //! response. This module computes the whole D(t) of linear theory for the scene's own numbers,
-//! so that the SPH history can be compared with it sample by sample and its clock measured
-//! against it ([`fit_time_scale`]), with no model of the signal's shape to choose.
+//! so that the SPH history can be compared with it sample by sample, and the linear drop of the
+//! same start that best reproduces it found ([`fit_drop`]: viscosity and time scale fitted,
+//! whose normal mode is then the SPH drop's), with no model of the signal's shape to choose.
 //!
 //! The model: a drop of radius R, density rho, viscosity mu and surface tension sigma, the outer
 //! fluid left out (the gas's 1/1000 density and 1/100 viscosity lengthen the normal mode's
@@ -65,7 +66,7 @@ impl History {
     /// D at time `t` (s), linearly interpolated; NaN outside the computed span.
     pub fn eval(&self, t: f64) -> f64 {
         let x = t / self.dt;
-        if !(x >= 0.0) || x > (self.d.len() - 1) as f64 {
+        if self.d.len() < 2 || !(x >= 0.0) || x > (self.d.len() - 1) as f64 {
             return f64::NAN;
         }
         let k = (x.floor() as usize).min(self.d.len() - 2);
@@ -283,12 +284,13 @@ pub struct ScaleFit {
 }
 
 /// Fit D(t) ~ A D_lin(t / s) + c to the samples (`t`, `d`) with t >= `t0`: for each s the model
-/// is linear in (A, c); s is scanned over [`SCALE_RANGE`] in steps of 0.001 and the best point
-/// refined by golden-section search. None when fewer than 4 samples lie in the window or the
-/// reference does not reach t / s for the slowest scale.
+/// is linear in (A, c); s is scanned over [`SCALE_RANGE`] in steps of 0.005 and the best point
+/// refined by golden-section search. None when fewer than 4 samples lie in the window, when the
+/// reference does not reach t / s for the slowest scale, or when the best scan point is an end
+/// of the range (the fit would be pinned there, not found).
 pub fn fit_time_scale(t: &[f64], d: &[f64], t0: f64, reference: &History) -> Option<ScaleFit> {
     let pts: Vec<(f64, f64)> = t.iter().zip(d).filter(|(t, _)| **t >= t0).map(|(t, d)| (*t, *d)).collect();
-    if pts.len() < 4 || pts.last().is_some_and(|(t, _)| t / SCALE_RANGE.0 > reference.t_end()) {
+    if pts.len() < 4 || reference.d.len() < 2 || pts.iter().any(|(t, _)| t / SCALE_RANGE.0 > reference.t_end()) {
         return None;
     }
     let resid = |s: f64| -> (f64, f64, f64) {
@@ -311,26 +313,103 @@ pub fn fit_time_scale(t: &[f64], d: &[f64], t0: f64, reference: &History) -> Opt
         let r2: f64 = pts.iter().map(|&(t, d)| (amp * reference.eval(t / s) + off - d).powi(2)).sum();
         (r2, amp, off)
     };
-    let steps = ((SCALE_RANGE.1 - SCALE_RANGE.0) / 0.001).round() as usize;
-    let grid = |k: usize| SCALE_RANGE.0 + 0.001 * k as f64;
-    let best = (0..=steps).min_by(|&a, &b| resid(grid(a)).0.total_cmp(&resid(grid(b)).0))?;
-    let (mut lo, mut hi) = (grid(best.saturating_sub(1)), grid((best + 1).min(steps)));
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    for _ in 0..40 {
-        let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        if resid(a).0 < resid(b).0 {
-            hi = b;
-        } else {
-            lo = a;
-        }
+    const STEP: f64 = 0.005;
+    let steps = ((SCALE_RANGE.1 - SCALE_RANGE.0) / STEP).round() as usize;
+    let grid = |k: usize| SCALE_RANGE.0 + STEP * k as f64;
+    let r2: Vec<f64> = (0..=steps).map(|k| resid(grid(k)).0).collect();
+    let best = (0..=steps).min_by(|&a, &b| r2[a].total_cmp(&r2[b]))?;
+    if best == 0 || best == steps || !r2[best].is_finite() {
+        return None;
     }
-    let s = 0.5 * (lo + hi);
+    let s = golden(grid(best - 1), grid(best + 1), 40, |s| resid(s).0);
     let (r2, amplitude, offset) = resid(s);
     r2.is_finite().then(|| ScaleFit { scale: s, amplitude, offset, rms: (r2 / pts.len() as f64).sqrt() })
 }
 
+/// The minimum of `f` on [lo, hi] by golden-section search: `iters` evaluations after the first
+/// two, each shrinking the bracket by 0.618.
+fn golden(mut lo: f64, mut hi: f64, iters: usize, mut f: impl FnMut(f64) -> f64) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut fa, mut fb) = (f(a), f(b));
+    for _ in 0..iters {
+        if fa < fb {
+            hi = b;
+            (b, fb) = (a, fa);
+            a = hi - g * (hi - lo);
+            fa = f(a);
+        } else {
+            lo = a;
+            (a, fa) = (b, fb);
+            b = lo + g * (hi - lo);
+            fb = f(b);
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// The time scales [`fit_time_scale`] searches.
 pub const SCALE_RANGE: (f64, f64) = (0.7, 1.4);
+
+/// The viscosity factors [`fit_drop`] scans (2^(k/2), k = -4 ..= 3: 0.25 to 2.83).
+pub const VISCOSITY_FACTORS: [f64; 8] = {
+    use std::f64::consts::{FRAC_1_SQRT_2, SQRT_2};
+    [0.25, 0.25 * SQRT_2, 0.5, FRAC_1_SQRT_2, 1.0, SQRT_2, 2.0, 2.0 * SQRT_2]
+};
+
+/// The linear drop fitted to a history ([`fit_drop`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DropFit {
+    /// Viscosity over the scene's, m: the fitted drop has viscosity m mu.
+    pub viscosity_factor: f64,
+    /// Its clock fit: D(t) ~ A D_lin[m mu](t / s) + c.
+    pub clock: ScaleFit,
+    /// The fitted drop's normal mode: period s T_visc(m mu) (s) and decay rate gamma(m mu) / s
+    /// (1/s).
+    pub period: f64,
+    pub decay: f64,
+}
+
+/// Fit the linear drop of the same start that best reproduces the history (`t`, `d`) from
+/// t >= `t0` (s): D(t) ~ A D_lin[m mu](t / s) + c, with m the drop's viscosity over `drop`'s
+/// and s a time scale, and give that drop's normal mode. A drop of other surface tension sigma'
+/// and viscosity mu' started the same way has exactly this history with s = sqrt(sigma /
+/// sigma') and m = (mu' / mu) sqrt(sigma / sigma'), so the fit reads off the SPH drop's
+/// effective sigma and mu, and its period is the viscous mode of those: period and damping
+/// separated, where the clock s alone ([`fit_time_scale`]) mixes them (a drop 1.5 times too
+/// viscous, period +6.1%, shows a clock of only +1.1% from t = 0). m is scanned over
+/// [`VISCOSITY_FACTORS`] and refined by golden-section search in log m, on references of 64
+/// radial intervals and 320 steps a Lamb period (1e-4 of the peak off the default's), then
+/// the best is fitted once more at the default resolution. `t_end`: the last sample time.
+/// None where a fit is pinned at an end of its range or the fitted drop has no oscillating mode.
+pub fn fit_drop(t: &[f64], d: &[f64], t0: f64, drop: &LinearDrop, t_end: f64) -> Result<Option<DropFit>> {
+    let span = t_end / SCALE_RANGE.0 * 1.001;
+    let coarse = |m: f64| drop_with(drop, m).history_at(span, 64, 320);
+    let score = |h: &History| fit_time_scale(t, d, t0, h).map_or(f64::INFINITY, |f| f.rms);
+    let mut grid = Vec::with_capacity(VISCOSITY_FACTORS.len());
+    for &m in &VISCOSITY_FACTORS {
+        grid.push(score(&coarse(m)?));
+    }
+    let k = (0..grid.len()).min_by(|&a, &b| grid[a].total_cmp(&grid[b])).unwrap_or(0);
+    if k == 0 || k == grid.len() - 1 || !grid[k].is_finite() {
+        return Ok(None);
+    }
+    let (lo, hi) = (VISCOSITY_FACTORS[k - 1].ln(), VISCOSITY_FACTORS[k + 1].ln());
+    // golden section in log m; a failed reference scores as no fit
+    let m = golden(lo, hi, 14, |x| coarse(x.exp()).map_or(f64::INFINITY, |h| score(&h))).exp();
+    let fitted = drop_with(drop, m);
+    let Some(clock) = fit_time_scale(t, d, t0, &fitted.history(span)?) else {
+        return Ok(None);
+    };
+    let Some((tm, gm)) = super::droplet::viscous_mode(drop.radius, drop.density, fitted.viscosity, drop.sigma) else {
+        return Ok(None);
+    };
+    Ok(Some(DropFit { viscosity_factor: m, clock, period: clock.scale * tm, decay: gm / clock.scale }))
+}
+
+fn drop_with(drop: &LinearDrop, m: f64) -> LinearDrop {
+    LinearDrop { viscosity: drop.viscosity * m, ..*drop }
+}
 
 #[cfg(test)]
 mod tests {
@@ -401,6 +480,40 @@ mod tests {
         assert!(worst < 2e-4 * a.peak(), "largest change {worst:.3e} of a peak {:.3e}", a.peak());
         // the first peak of the eq. 18 start, 1.58% at 0.24 T_Lamb (docs/validation.md)
         assert!((a.peak() - 0.01577).abs() < 1e-4, "peak {}", a.peak());
+    }
+
+    /// The drop fit separates period and damping: a history of the same start with 1.5 times the
+    /// viscosity (its normal mode 6.1% slower), stretched in time by 1.03, amplitude 0.9, an
+    /// offset and alternating noise, is read back as that drop, from t = 0 and from 0.5 T_Lamb.
+    /// The clock alone ([`fit_time_scale`] against the scene's own viscosity) reads it as
+    /// about +4% from t = 0, not the true +9.3%.
+    #[test]
+    fn the_drop_fit_reads_off_viscosity_and_period() {
+        let p = issue_drop();
+        let tl = p.lamb_period();
+        let truth = LinearDrop { viscosity: 1.5 * p.viscosity, ..p };
+        let h = truth.history(4.0 * tl).unwrap();
+        let t: Vec<f64> = (0..=150).map(|k| k as f64 * tl / 50.0).collect();
+        let d: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(k, &t)| 0.9 * h.eval(t / 1.03) + 3e-4 + if k % 2 == 0 { 5e-5 } else { -5e-5 })
+            .collect();
+        let (tv, _) = droplet::viscous_mode(p.radius, p.density, p.viscosity, p.sigma).unwrap();
+        let (tt, gt) = droplet::viscous_mode(p.radius, p.density, truth.viscosity, p.sigma).unwrap();
+        let want = 1.03 * tt / tv - 1.0;
+        for t0 in [0.0, 0.5 * tl] {
+            let f = fit_drop(&t, &d, t0, &p, *t.last().unwrap()).unwrap().unwrap();
+            eprintln!("from {t0:.3}: {f:?}; period error {:+.4} (true {want:+.4})", f.period / tv - 1.0);
+            assert!((f.viscosity_factor / 1.5 - 1.0).abs() < 0.03, "{f:?}");
+            assert!((f.period / tv - 1.0 - want).abs() < 3e-3, "period error {} vs {want}", f.period / tv - 1.0);
+            assert!((f.decay / (gt / 1.03) - 1.0).abs() < 0.03, "{f:?}");
+            assert!((f.clock.amplitude - 0.9).abs() < 0.02, "{f:?}");
+        }
+        let own = p.history(5.0 * tl).unwrap();
+        let clock = fit_time_scale(&t, &d, 0.0, &own).unwrap();
+        eprintln!("clock alone: {:+.4}", clock.scale - 1.0);
+        assert!(clock.scale - 1.0 < want - 0.03, "the clock alone {} is close to the truth {want}", clock.scale - 1.0);
     }
 
     /// Impossible drops are refused with a message, not integrated into NaN.
