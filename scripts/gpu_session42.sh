@@ -3,7 +3,7 @@
 #  0. the CI-size droplet's history on CUDA (40 x 40), to refit on the CPU;
 #  1. the droplet tests (tests/droplet.rs, CPU and CUDA variants: the 40 x 40 run now also holds
 #     the period of the fitted linear drop to its measured -6.0% +- 3 points) and the parity tests;
-#     not run in session 29: four device starts failed (docs/results/gpu-run-session29.log);
+#     not run in session 29: four device starts failed, a fifth was refused (gpu-run-session29.log);
 #  2. the spurious currents at 320 across: the drop at rest (initial_velocity.kind = "rest",
 #     curvature at the interface) to 1 T_Lamb, its kinetic energy from diagnostics.csv, beside
 #     the eq. 18 start's 1.0-1.2e-5 J/m at 0.8-1.0 T_Lamb (call 3), where linear theory has
