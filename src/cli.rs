@@ -771,6 +771,15 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     };
     // Ctrl-C stops the run within CHECK_STEPS steps; the history so far stays (below)
     on_interrupt_checkpoint();
+    // the verdict needs linear theory's history of the same start: refuse before running
+    let probe = droplet::scene_with(sigmas[0], res, periods, &numbers)?.with_overrides(&a.sets)?;
+    if droplet::reference_drop(&probe, sigmas[0]).is_none() {
+        bail!(
+            "validate droplet: the scene has no eq. 18 start (initial_velocity.kind = \"{}\", not \"drop_mode2\"), so \
+             there is no linear history to judge its period against; drop the --set that changes it",
+            probe.initial_velocity.kind
+        );
+    }
     let mut results = Vec::new();
     println!(
         "sigma    N      T_visc (s)  linear drop: error  spread   s       m      A      D-D_lin  damped sine: error  \
@@ -824,13 +833,6 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     // NaN (no fit) propagates through max as the other operand: count it as unbounded
     let nan_inf = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
     let worst_of = |f: fn(&droplet::DropletResult) -> f64| results.iter().map(|r| nan_inf(f(r))).fold(0.0, f64::max);
-    if let Some(r) = results.iter().find(|r| r.rel_error_linear.is_nan() && r.history_error.is_nan()) {
-        bail!(
-            "droplet sigma = {}: the scene has no eq. 18 start (initial_velocity.kind = \"drop_mode2\"), so there is no \
-             linear history to judge its period against; drop the --set that changes it",
-            r.sigma
-        );
-    }
     let worst = worst_of(|r| r.rel_error_linear.abs());
     let spread = worst_of(|r| r.window_spread_linear);
     // an amplitude far from linear theory's (or inverted) is not the same oscillation
@@ -869,8 +871,8 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     }
     if !odd.is_empty() {
         bail!(
-            "droplet: the fitted amplitude is outside [{}, {}] of linear theory's ({}): the history is not the same \
-             oscillation",
+            "droplet: the fitted amplitude is outside [{}, {}] of the fitted linear drop's ({}): the history is not \
+             the same oscillation",
             AMPLITUDE_RANGE.0,
             AMPLITUDE_RANGE.1,
             odd.join(", ")

@@ -507,6 +507,45 @@ fn droplet_refit_of_a_recorded_history() {
     }
     let png = tmp.path().join("droplet_refit_droplet-conditioning-interface-history-100-cpu.png");
     assert!(std::fs::metadata(&png).map(|m| m.len() > 10_000).unwrap_or(false), "no chart {}", png.display());
+    // the verdict's fit, the linear drop of the same start: the record of
+    // scripts/droplet_linear_records.sh (docs/results/droplet-linear-clock-conditioned.csv,
+    // row interface-100-cpu: -2.03% from t = 0, spread 0.64%, m 1.48)
+    let text = read(&tmp.path().join("droplet_refit_linear.csv"));
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("run,err_0,err_025,err_05,spread,time_scale,viscosity_factor,amplitude,offset,rms,decay,history_error")
+    );
+    let row: Vec<f64> = lines.next().unwrap().split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+    assert!((row[0] + 0.02028).abs() < 5e-4, "period error {}", row[0]);
+    assert!((row[3] - 0.00639).abs() < 5e-4, "spread {}", row[3]);
+    assert!((row[5] - 1.479).abs() < 0.01, "viscosity factor {}", row[5]);
+}
+
+/// A droplet validation whose scene has no eq. 18 start has no linear history to be judged
+/// against: it is refused before it runs, with the key to fix.
+#[test]
+fn a_droplet_validation_without_the_eq18_start_is_refused() {
+    let tmp = TempDir::new("droplet-rest");
+    let out = tmp.path().display().to_string();
+    let o = sphgpu(&[
+        "validate",
+        "droplet",
+        "--backend",
+        "cpu",
+        "--set",
+        "initial_velocity.kind=\"rest\"",
+        "--resolution",
+        "16",
+        "--sigma",
+        "1",
+        "--out",
+        &out,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "a drop at rest was validated");
+    assert!(err.contains("no eq. 18 start") && err.contains("initial_velocity.kind"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
 }
 
 /// A droplet validation stopped by Ctrl-C (SIGINT) keeps the deformation history it had measured,

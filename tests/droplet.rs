@@ -2,18 +2,20 @@
 //! resolution for CI: 40 x 40 particles (R = 7.5 dr, a third of the paper's 120 x 120),
 //! sigma = 1 N/m, 2.5 Lamb periods, on every backend present.
 //!
-//! Reference: the period of the viscous mode-2 normal mode (`droplet::viscous_mode`), 7.9% longer
-//! than Lamb's inviscid period at this case's Ohnesorge number 0.235, by the damped-sine fit; and
-//! the whole deformation history of linear theory from the same start (`linear_drop`), against
-//! which the validation now measures the SPH clock. This size is
-//! under-resolved (the drop's radius is 3.75 smoothing lengths): it measures +8.9% on
-//! the CPU backend, where 60 x 60 and 80 x 80 measure +2.2% and +0.6% (docs/validation.md,
-//! `sphgpu validate droplet --resolution N`). So the test is a regression band round the
-//! measured value, +8.9% +- 3 points: room for float32 and reduction-order differences between
-//! backends (the old bound left 1.8 points over its value), and it fails the Laplacian viscous
-//! term (-15.5% at this size). The test also asserts what the issue asks after the run: no gas particle inside the drop, no drop
-//! particle outside it (1.5 dr margin around the drop's equivalent ellipse), particle count and
-//! phase membership unchanged.
+//! Reference: the viscous mode-2 normal mode (`droplet::viscous_mode`), whose period is 7.9%
+//! longer than Lamb's at this case's Ohnesorge number 0.235. Two estimators, both regression
+//! bands of +- 3 points round their measured values at this under-resolved size (the drop's
+//! radius is 3.75 smoothing lengths): room for float32 and reduction-order differences between
+//! backends.
+//! - The validation's verdict since session 29: the period of the linear drop of the same start
+//!   (`linear_drop::fit_drop`, viscosity and time scale fitted) that reproduces the history.
+//!   Measured -6.0% on the CPU; the CUDA variant has not yet run with this band.
+//! - The damped-sine fit about a constant offset, measured +8.9% on the CPU. It fails the
+//!   Laplacian viscous term (-15.5% at this size).
+//!
+//! The test also asserts what the issue asks after the run: no gas particle inside the drop, no
+//! drop particle outside it (1.5 dr margin around the drop's equivalent ellipse), particle count
+//! and phase membership unchanged.
 
 mod common;
 
@@ -75,8 +77,8 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.rel_error_linear
     );
     assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
-    let (lo, hi) = sphgpu::cli::AMPLITUDE_RANGE;
-    assert!((lo..=hi).contains(&r.amplitude_linear), "amplitude {:.3} of linear theory's", r.amplitude_linear);
+    // A measured 0.925 (the verdict's own range is 0.5-2)
+    assert!((0.75..1.15).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
     assert!(r.history_error < 0.25, "rms(D - D_lin) {:.3} of the peak, measured 0.148", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);

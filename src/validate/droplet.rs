@@ -662,8 +662,9 @@ pub struct DropletResult {
     /// Range of that error over the fit starts [`LINEAR_FIT_STARTS`] (NaN unless all three fit):
     /// its error estimate; a pass needs it under the bound too.
     pub window_spread_linear: f64,
-    /// The fit's time scale s, viscosity factor m and amplitude A (1 when the SPH drop swings as
-    /// far as linear theory's of that viscosity).
+    /// The fit's time scale s, viscosity factor m and amplitude A. A is relative to the fitted
+    /// drop's linear history, D_lin[m mu](t / s), and so holds a factor s besides the start's
+    /// amplitude: near 1 when the SPH drop swings as far as that drop.
     pub time_scale: f64,
     pub viscosity_factor: f64,
     pub amplitude_linear: f64,

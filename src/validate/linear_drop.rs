@@ -379,7 +379,7 @@ pub struct DropFit {
 /// separated, where the clock s alone ([`fit_time_scale`]) mixes them (a drop 1.5 times too
 /// viscous, period +6.1%, shows a clock of only +1.1% from t = 0). m is scanned over
 /// [`VISCOSITY_FACTORS`] and refined by golden-section search in log m, on references of 64
-/// radial intervals and 320 steps a Lamb period (1e-4 of the peak off the default's), then
+/// radial intervals and 320 steps a Lamb period (3-7e-4 of the peak off the default's), then
 /// the best is fitted once more at the default resolution. `t_end`: the last sample time.
 /// None where a fit is pinned at an end of its range or the fitted drop has no oscillating mode.
 pub fn fit_drop(t: &[f64], d: &[f64], t0: f64, drop: &LinearDrop, t_end: f64) -> Result<Option<DropFit>> {
@@ -514,6 +514,39 @@ mod tests {
         let clock = fit_time_scale(&t, &d, 0.0, &own).unwrap();
         eprintln!("clock alone: {:+.4}", clock.scale - 1.0);
         assert!(clock.scale - 1.0 < want - 0.03, "the clock alone {} is close to the truth {want}", clock.scale - 1.0);
+    }
+
+    /// What the spread over fit starts does not show: smooth disturbances of a few percent of the
+    /// peak move the fitted period by more than the spread. On the drop 1.5 times too viscous
+    /// (period +9.3% with the 1.03 stretch), a drift of 3% of the peak per Lamb period, or an
+    /// undamped sine of 3% of the peak at the mode's frequency, shifts the figure by more than
+    /// a point while the spread stays under it. So the spread is a lower bound of the error
+    /// (docs/validation.md says so).
+    #[test]
+    fn smooth_disturbances_move_the_fit_more_than_its_spread() {
+        let p = issue_drop();
+        let tl = p.lamb_period();
+        let truth = LinearDrop { viscosity: 1.5 * p.viscosity, ..p };
+        let h = truth.history(4.0 * tl).unwrap();
+        let (tv, _) = droplet::viscous_mode(p.radius, p.density, p.viscosity, p.sigma).unwrap();
+        let (tt, _) = droplet::viscous_mode(p.radius, p.density, truth.viscosity, p.sigma).unwrap();
+        let want = 1.03 * tt / tv - 1.0;
+        let t: Vec<f64> = (0..=150).map(|k| k as f64 * tl / 50.0).collect();
+        let peak = h.peak();
+        let w = 2.0 * std::f64::consts::PI / tt;
+        let drift = |t: f64| 0.03 * peak * t / tl;
+        let wave = |t: f64| 0.03 * peak * (w * t).sin();
+        for (name, dist) in [("drift", &drift as &dyn Fn(f64) -> f64), ("sine", &wave)] {
+            let d: Vec<f64> = t.iter().map(|&t| 0.9 * h.eval(t / 1.03) + dist(t)).collect();
+            let e: Vec<f64> = [0.0, 0.25, 0.5]
+                .iter()
+                .map(|&s| fit_drop(&t, &d, s * tl, &p, *t.last().unwrap()).unwrap().unwrap().period / tv - 1.0)
+                .collect();
+            let spread = e.iter().fold(f64::MIN, |a, &b| a.max(b)) - e.iter().fold(f64::MAX, |a, &b| a.min(b));
+            eprintln!("{name}: errors {e:+.4?} (true {want:+.4}), spread {spread:.4}");
+            assert!((e[0] - want).abs() > 0.01, "{name}: the fit from 0 is within a point of the truth");
+            assert!(spread < (e[0] - want).abs(), "{name}: the spread {spread} covers the error");
+        }
     }
 
     /// Impossible drops are refused with a message, not integrated into NaN.
