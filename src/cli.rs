@@ -937,9 +937,7 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     );
     println!("history                        offset    from 0.25  0.5       0.75      1.0       spread   decay/s  beta/s   rms");
     let mut csv_text = String::from("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms\n");
-    let mut linear_csv = String::from(
-        "run,err_0,err_025,err_05,spread,time_scale,viscosity_factor,amplitude,offset,rms,decay,history_error\n",
-    );
+    let mut linear_csv = format!("run,{}\n", droplet::LinearClock::COLUMNS.join(","));
     let mut linear_rows = Vec::new();
     let mut charts = Vec::new();
     let t_last = histories.iter().filter_map(|(_, t, _)| t.last().copied()).fold(0.0, f64::max);
@@ -977,23 +975,8 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
                 points: t.iter().map(|&t| (t / t_lamb, h.eval(t))).collect(),
                 style: plots::Style::Line,
             });
-            let f = c.fit;
-            let cells: Vec<String> = [
-                c.rel_error[0],
-                c.rel_error[1],
-                c.rel_error[2],
-                c.window_spread,
-                f.map_or(f64::NAN, |f| f.clock.scale),
-                f.map_or(f64::NAN, |f| f.viscosity_factor),
-                f.map_or(f64::NAN, |f| f.clock.amplitude),
-                f.map_or(f64::NAN, |f| f.clock.offset),
-                f.map_or(f64::NAN, |f| f.clock.rms),
-                f.map_or(f64::NAN, |f| f.decay),
-                c.history_error,
-            ]
-            .iter()
-            .map(|x| if x.is_finite() { format!("{x:.6e}") } else { "no fit".to_string() })
-            .collect();
+            let cells: Vec<String> =
+                c.row().iter().map(|x| if x.is_finite() { format!("{x:.6e}") } else { "no fit".to_string() }).collect();
             linear_csv.push_str(&format!("{},{}\n", label.replace(',', ";"), cells.join(",")));
             linear_rows.push((label.clone(), *c));
         }
@@ -1034,19 +1017,10 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
             "history                        from 0     0.25      0.5       spread   s       m      A      rms       D-D_lin"
         );
         for (label, c) in &linear_rows {
-            let f = c.fit;
+            let r = c.row();
             println!(
                 "{:<30} {:<+10.4} {:<+9.4} {:<+9.4} {:<8.4} {:<7.4} {:<6.3} {:<6.3} {:<9.2e} {:.3}",
-                label,
-                c.rel_error[0],
-                c.rel_error[1],
-                c.rel_error[2],
-                c.window_spread,
-                f.map_or(f64::NAN, |f| f.clock.scale),
-                f.map_or(f64::NAN, |f| f.viscosity_factor),
-                f.map_or(f64::NAN, |f| f.clock.amplitude),
-                f.map_or(f64::NAN, |f| f.clock.rms),
-                c.history_error
+                label, r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8], r[10]
             );
         }
         crate::output::write_atomic(&out.join("droplet_refit_linear.csv"), linear_csv.as_bytes())?;

@@ -935,6 +935,39 @@ impl LinearClock {
     fn none() -> LinearClock {
         LinearClock { rel_error: [f64::NAN; 3], window_spread: f64::NAN, fit: None, history_error: f64::NAN }
     }
+
+    /// One row of droplet_refit_linear.csv ([`LinearClock::COLUMNS`]; NaN where no fit).
+    pub fn row(&self) -> [f64; 11] {
+        let f = |g: fn(&linear_drop::DropFit) -> f64| self.fit.as_ref().map_or(f64::NAN, g);
+        [
+            self.rel_error[0],
+            self.rel_error[1],
+            self.rel_error[2],
+            self.window_spread,
+            f(|f| f.clock.scale),
+            f(|f| f.viscosity_factor),
+            f(|f| f.clock.amplitude),
+            f(|f| f.clock.offset),
+            f(|f| f.clock.rms),
+            f(|f| f.decay),
+            self.history_error,
+        ]
+    }
+
+    /// The names of [`LinearClock::row`]'s entries.
+    pub const COLUMNS: [&'static str; 11] = [
+        "err_0",
+        "err_025",
+        "err_05",
+        "spread",
+        "time_scale",
+        "viscosity_factor",
+        "amplitude",
+        "offset",
+        "rms",
+        "decay",
+        "history_error",
+    ];
 }
 
 /// Fit the linear drop of `drop`'s start to the history (`t`, `d`) from each of

@@ -482,6 +482,31 @@ mod tests {
         assert!((a.peak() - 0.01577).abs() < 1e-4, "peak {}", a.peak());
     }
 
+    /// The known drop of the fit tests: the issue's drop with 1.5 times the viscosity, its
+    /// history, the sample times (every T_Lamb / 50 over 3 periods), the issue's and this
+    /// drop's viscous modes, and the true period error of its history stretched by 1.03.
+    struct Known {
+        p: LinearDrop,
+        tl: f64,
+        h: History,
+        t: Vec<f64>,
+        tv: f64,
+        tt: f64,
+        gt: f64,
+        want: f64,
+    }
+
+    fn known_drop() -> Known {
+        let p = issue_drop();
+        let tl = p.lamb_period();
+        let truth = LinearDrop { viscosity: 1.5 * p.viscosity, ..p };
+        let h = truth.history(4.0 * tl).unwrap();
+        let t = (0..=150).map(|k| k as f64 * tl / 50.0).collect();
+        let (tv, _) = droplet::viscous_mode(p.radius, p.density, p.viscosity, p.sigma).unwrap();
+        let (tt, gt) = droplet::viscous_mode(p.radius, p.density, truth.viscosity, p.sigma).unwrap();
+        Known { p, tl, h, t, tv, tt, gt, want: 1.03 * tt / tv - 1.0 }
+    }
+
     /// The drop fit separates period and damping: a history of the same start with 1.5 times the
     /// viscosity (its normal mode 6.1% slower), stretched in time by 1.03, amplitude 0.9, an
     /// offset and alternating noise, is read back as that drop, from t = 0 and from 0.5 T_Lamb.
@@ -489,19 +514,12 @@ mod tests {
     /// about +4% from t = 0, not the true +9.3%.
     #[test]
     fn the_drop_fit_reads_off_viscosity_and_period() {
-        let p = issue_drop();
-        let tl = p.lamb_period();
-        let truth = LinearDrop { viscosity: 1.5 * p.viscosity, ..p };
-        let h = truth.history(4.0 * tl).unwrap();
-        let t: Vec<f64> = (0..=150).map(|k| k as f64 * tl / 50.0).collect();
+        let Known { p, tl, h, t, tv, gt, want, .. } = known_drop();
         let d: Vec<f64> = t
             .iter()
             .enumerate()
             .map(|(k, &t)| 0.9 * h.eval(t / 1.03) + 3e-4 + if k % 2 == 0 { 5e-5 } else { -5e-5 })
             .collect();
-        let (tv, _) = droplet::viscous_mode(p.radius, p.density, p.viscosity, p.sigma).unwrap();
-        let (tt, gt) = droplet::viscous_mode(p.radius, p.density, truth.viscosity, p.sigma).unwrap();
-        let want = 1.03 * tt / tv - 1.0;
         for t0 in [0.0, 0.5 * tl] {
             let f = fit_drop(&t, &d, t0, &p, *t.last().unwrap()).unwrap().unwrap();
             eprintln!("from {t0:.3}: {f:?}; period error {:+.4} (true {want:+.4})", f.period / tv - 1.0);
@@ -524,14 +542,7 @@ mod tests {
     /// (docs/validation.md says so).
     #[test]
     fn smooth_disturbances_move_the_fit_more_than_its_spread() {
-        let p = issue_drop();
-        let tl = p.lamb_period();
-        let truth = LinearDrop { viscosity: 1.5 * p.viscosity, ..p };
-        let h = truth.history(4.0 * tl).unwrap();
-        let (tv, _) = droplet::viscous_mode(p.radius, p.density, p.viscosity, p.sigma).unwrap();
-        let (tt, _) = droplet::viscous_mode(p.radius, p.density, truth.viscosity, p.sigma).unwrap();
-        let want = 1.03 * tt / tv - 1.0;
-        let t: Vec<f64> = (0..=150).map(|k| k as f64 * tl / 50.0).collect();
+        let Known { p, tl, h, t, tv, tt, want, .. } = known_drop();
         let peak = h.peak();
         let w = 2.0 * std::f64::consts::PI / tt;
         let drift = |t: f64| 0.03 * peak * t / tl;
