@@ -561,7 +561,7 @@ fn nelder_mead(f: impl Fn([f64; 3]) -> f64, x0: [f64; 3], step: [f64; 3]) -> ([f
 /// Linear least squares of the samples `pts` (t, y) on the first `n` of the columns `col(k)` at
 /// sample k, by the normal equations: (coefficients, sum of squared residuals), None when
 /// singular.
-fn least_squares(pts: &[(f64, f64)], n: usize, col: impl Fn(usize) -> [f64; 4]) -> Option<([f64; 4], f64)> {
+pub(super) fn least_squares(pts: &[(f64, f64)], n: usize, col: impl Fn(usize) -> [f64; 4]) -> Option<([f64; 4], f64)> {
     let mut m = [[0.0f64; 4]; 4];
     let mut v = [0.0f64; 4];
     for (k, &(_, y)) in pts.iter().enumerate() {
@@ -872,15 +872,15 @@ pub fn refit(t: &[f64], d: &[f64], t_lamb: f64, t_visc: f64) -> [Refit; 2] {
     [Offset::Constant, Offset::Relaxing].map(|offset| {
         let fits = REFIT_STARTS.map(|s| fit_damped_with(t, d, s * t_lamb, w0, offset));
         let err = fits.map(|f| f.map_or(f64::NAN, |f| (f.period - t_visc) / t_visc));
-        let fitted: Vec<f64> = err[..3].iter().copied().filter(|e| e.is_finite()).collect();
-        let spread = if fits[0].is_some() {
-            fitted.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
-                - fitted.iter().fold(f64::INFINITY, |a, &b| a.min(b))
-        } else {
-            f64::NAN
-        };
+        let spread =
+            if fits[0].is_some() { range(err[..3].iter().copied().filter(|e| e.is_finite())) } else { f64::NAN };
         Refit { offset, rel_error_viscous: err, window_spread: spread, fit: fits[0] }
     })
+}
+
+/// max - min of `values` (-inf for none): the spread of fitted periods over fit starts.
+fn range(values: impl Iterator<Item = f64> + Clone) -> f64 {
+    values.clone().fold(f64::NEG_INFINITY, f64::max) - values.fold(f64::INFINITY, f64::min)
 }
 
 /// The references of a droplet scene `sc` at surface tension `sigma`: Lamb's period, the viscous
@@ -912,7 +912,7 @@ pub fn reference_drop(sc: &Scene, sigma: f64) -> Option<linear_drop::LinearDrop>
 /// slowest clock the fits search; None without an eq. 18 start.
 pub fn reference_history(sc: &Scene, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
     match reference_drop(sc, sigma) {
-        Some(d) if t_end > 0.0 => d.history(t_end / linear_drop::SCALE_RANGE.0 * 1.001).map(Some),
+        Some(d) if t_end > 0.0 => d.history(linear_drop::reference_span(t_end)).map(Some),
         _ => Ok(None),
     }
 }
@@ -982,17 +982,11 @@ pub fn linear_clock(
     reference: Option<&linear_drop::History>,
 ) -> Result<LinearClock> {
     let t_end = t.last().copied().unwrap_or(0.0);
-    let mut fits = [None; 3];
-    for (f, s) in fits.iter_mut().zip(LINEAR_FIT_STARTS) {
-        *f = linear_drop::fit_drop(t, d, s * t_lamb, drop, t_end)?;
-    }
-    let rel_error = fits.map(|f| f.map_or(f64::NAN, |f| f.period / t_visc - 1.0));
-    let window_spread = if rel_error.iter().all(|e| e.is_finite()) {
-        rel_error.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
-            - rel_error.iter().fold(f64::INFINITY, |a, &b| a.min(b))
-    } else {
-        f64::NAN
-    };
+    let starts = LINEAR_FIT_STARTS.map(|s| s * t_lamb);
+    let fits = linear_drop::fit_drop_from(t, d, &starts, drop, t_end)?;
+    let rel_error: [f64; 3] = std::array::from_fn(|i| fits[i].map_or(f64::NAN, |f| f.period / t_visc - 1.0));
+    let window_spread =
+        if rel_error.iter().all(|e| e.is_finite()) { range(rel_error.iter().copied()) } else { f64::NAN };
     let history_error = reference.map_or(f64::NAN, |h| {
         let sq: Vec<f64> = t.iter().zip(d).map(|(&t, &d)| (d - h.eval(t)).powi(2)).collect();
         if sq.iter().all(|x| x.is_finite()) && !sq.is_empty() && h.peak() > 0.0 {

@@ -86,7 +86,7 @@ impl History {
 impl LinearDrop {
     /// Lamb's inviscid mode-2 period of this drop (s), rho the drop's alone.
     pub fn lamb_period(&self) -> f64 {
-        2.0 * std::f64::consts::PI * (self.density * self.radius.powi(3) / (6.0 * self.sigma)).sqrt()
+        super::droplet::lamb_period(self.radius, self.density, 0.0, self.sigma)
     }
 
     fn check(&self) -> Result<()> {
@@ -187,7 +187,11 @@ impl LinearDrop {
         }
         let dt = self.lamb_period() / per_lamb as f64;
         let steps = (t_end / dt).ceil() as usize;
-        let mv = |x: &[f64]| -> Vec<f64> { (0..size).map(|i| dot(&m[i * size..(i + 1) * size], x)).collect() };
+        // M has at most 3 entries a row: keep them, in column order, for the products M x
+        let m_rows: Vec<Vec<(usize, f64)>> = (0..size)
+            .map(|i| (0..size).filter(|&j| m[i * size + j] != 0.0).map(|j| (j, m[i * size + j])).collect())
+            .collect();
+        let mv = |x: &[f64]| -> Vec<f64> { m_rows.iter().map(|r| r.iter().map(|&(j, v)| v * x[j]).sum()).collect() };
         let shifted =
             |alpha: f64, beta: f64| -> Vec<f64> { m.iter().zip(&k).map(|(m, k)| alpha * m - beta * k).collect() };
         // backward-Euler substeps to t = dt, then BDF2: (3/2 M - dt K) x+ = M (2 x - x-/2)
@@ -269,12 +273,12 @@ impl Lu {
     }
 }
 
-/// The SPH history's clock against the reference: D(t) ~ A D_lin(t / s) + c over the samples
-/// with t0 <= t (see [`fit_time_scale`]).
+/// A history's clock against one reference: D(t) ~ A D_lin(t / s) + c over the samples with
+/// t0 <= t (see [`fit_time_scale`]; the verdict's fit, [`fit_drop`], also fits the reference's
+/// viscosity, since s alone mixes period and damping).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScaleFit {
-    /// The time scale s: the SPH runs s times slower than linear theory, so its period is
-    /// s T_visc and s - 1 its period error.
+    /// The time scale s: the history runs s times slower than the reference.
     pub scale: f64,
     /// Amplitude A and offset c of the fit.
     pub amplitude: f64,
@@ -290,28 +294,13 @@ pub struct ScaleFit {
 /// of the range (the fit would be pinned there, not found).
 pub fn fit_time_scale(t: &[f64], d: &[f64], t0: f64, reference: &History) -> Option<ScaleFit> {
     let pts: Vec<(f64, f64)> = t.iter().zip(d).filter(|(t, _)| **t >= t0).map(|(t, d)| (*t, *d)).collect();
-    if pts.len() < 4 || reference.d.len() < 2 || pts.iter().any(|(t, _)| t / SCALE_RANGE.0 > reference.t_end()) {
+    if pts.len() < 4 || reference.d.len() < 2 || pts.iter().any(|(t, _)| reference_span(*t) > reference.t_end()) {
         return None;
     }
+    // (residual, A, c) of min |A D_lin(t / s) + c - D|^2 at the time scale s
     let resid = |s: f64| -> (f64, f64, f64) {
-        // normal equations of min |A b + c - d|^2
-        let (mut bb, mut b1, mut n, mut bd, mut d1) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for &(t, d) in &pts {
-            let b = reference.eval(t / s);
-            bb += b * b;
-            b1 += b;
-            n += 1.0;
-            bd += b * d;
-            d1 += d;
-        }
-        let det = bb * n - b1 * b1;
-        if !(det.abs() > 0.0) {
-            return (f64::INFINITY, 0.0, 0.0);
-        }
-        let amp = (bd * n - b1 * d1) / det;
-        let off = (bb * d1 - b1 * bd) / det;
-        let r2: f64 = pts.iter().map(|&(t, d)| (amp * reference.eval(t / s) + off - d).powi(2)).sum();
-        (r2, amp, off)
+        super::droplet::least_squares(&pts, 2, |k| [reference.eval(pts[k].0 / s), 1.0, 0.0, 0.0])
+            .map_or((f64::INFINITY, 0.0, 0.0), |(x, r2)| (r2, x[0], x[1]))
     };
     const STEP: f64 = 0.005;
     let steps = ((SCALE_RANGE.1 - SCALE_RANGE.0) / STEP).round() as usize;
@@ -351,6 +340,12 @@ fn golden(mut lo: f64, mut hi: f64, iters: usize, mut f: impl FnMut(f64) -> f64)
 /// The time scales [`fit_time_scale`] searches.
 pub const SCALE_RANGE: (f64, f64) = (0.7, 1.4);
 
+/// How far a reference must reach for a history ending at `t_end` (s): t_end over the slowest
+/// scale the fits search, with a margin.
+pub fn reference_span(t_end: f64) -> f64 {
+    t_end / SCALE_RANGE.0 * 1.001
+}
+
 /// The viscosity factors [`fit_drop`] scans (2^(k/2), k = -4 ..= 3: 0.25 to 2.83).
 pub const VISCOSITY_FACTORS: [f64; 8] = {
     use std::f64::consts::{FRAC_1_SQRT_2, SQRT_2};
@@ -377,34 +372,51 @@ pub struct DropFit {
 /// sigma') and m = (mu' / mu) sqrt(sigma / sigma'), so the fit reads off the SPH drop's
 /// effective sigma and mu, and its period is the viscous mode of those: period and damping
 /// separated, where the clock s alone ([`fit_time_scale`]) mixes them (a drop 1.5 times too
-/// viscous, period +6.1%, shows a clock of only +1.1% from t = 0). m is scanned over
+/// viscous, period +6.1%, and stretched by 1.03, true +9.3%, shows a clock of +4.1% from t = 0:
+/// unit test `the_drop_fit_reads_off_viscosity_and_period`). m is scanned over
 /// [`VISCOSITY_FACTORS`] and refined by golden-section search in log m, on references of 64
 /// radial intervals and 320 steps a Lamb period (3-7e-4 of the peak off the default's), then
 /// the best is fitted once more at the default resolution. `t_end`: the last sample time.
 /// None where a fit is pinned at an end of its range or the fitted drop has no oscillating mode.
 pub fn fit_drop(t: &[f64], d: &[f64], t0: f64, drop: &LinearDrop, t_end: f64) -> Result<Option<DropFit>> {
-    let span = t_end / SCALE_RANGE.0 * 1.001;
+    Ok(fit_drop_from(t, d, &[t0], drop, t_end)?.remove(0))
+}
+
+/// [`fit_drop`] from each of the fit starts `starts` (s), the references of the scan over
+/// [`VISCOSITY_FACTORS`] computed once for all of them.
+pub fn fit_drop_from(
+    t: &[f64],
+    d: &[f64],
+    starts: &[f64],
+    drop: &LinearDrop,
+    t_end: f64,
+) -> Result<Vec<Option<DropFit>>> {
+    let span = reference_span(t_end);
     let coarse = |m: f64| drop_with(drop, m).history_at(span, 64, 320);
-    let score = |h: &History| fit_time_scale(t, d, t0, h).map_or(f64::INFINITY, |f| f.rms);
-    let mut grid = Vec::with_capacity(VISCOSITY_FACTORS.len());
-    for &m in &VISCOSITY_FACTORS {
-        grid.push(score(&coarse(m)?));
+    let grid_refs = VISCOSITY_FACTORS.iter().map(|&m| coarse(m)).collect::<Result<Vec<_>>>()?;
+    let mut out = Vec::with_capacity(starts.len());
+    for &t0 in starts {
+        let score = |h: &History| fit_time_scale(t, d, t0, h).map_or(f64::INFINITY, |f| f.rms);
+        let grid: Vec<f64> = grid_refs.iter().map(score).collect();
+        let k = (0..grid.len()).min_by(|&a, &b| grid[a].total_cmp(&grid[b])).unwrap_or(0);
+        if k == 0 || k == grid.len() - 1 || !grid[k].is_finite() {
+            out.push(None);
+            continue;
+        }
+        let (lo, hi) = (VISCOSITY_FACTORS[k - 1].ln(), VISCOSITY_FACTORS[k + 1].ln());
+        // golden section in log m; a failed reference scores as no fit
+        let m = golden(lo, hi, 14, |x| coarse(x.exp()).map_or(f64::INFINITY, |h| score(&h))).exp();
+        let fitted = drop_with(drop, m);
+        let clock = fit_time_scale(t, d, t0, &fitted.history(span)?);
+        let mode = super::droplet::viscous_mode(drop.radius, drop.density, fitted.viscosity, drop.sigma);
+        out.push(match (clock, mode) {
+            (Some(clock), Some((tm, gm))) => {
+                Some(DropFit { viscosity_factor: m, clock, period: clock.scale * tm, decay: gm / clock.scale })
+            }
+            _ => None,
+        });
     }
-    let k = (0..grid.len()).min_by(|&a, &b| grid[a].total_cmp(&grid[b])).unwrap_or(0);
-    if k == 0 || k == grid.len() - 1 || !grid[k].is_finite() {
-        return Ok(None);
-    }
-    let (lo, hi) = (VISCOSITY_FACTORS[k - 1].ln(), VISCOSITY_FACTORS[k + 1].ln());
-    // golden section in log m; a failed reference scores as no fit
-    let m = golden(lo, hi, 14, |x| coarse(x.exp()).map_or(f64::INFINITY, |h| score(&h))).exp();
-    let fitted = drop_with(drop, m);
-    let Some(clock) = fit_time_scale(t, d, t0, &fitted.history(span)?) else {
-        return Ok(None);
-    };
-    let Some((tm, gm)) = super::droplet::viscous_mode(drop.radius, drop.density, fitted.viscosity, drop.sigma) else {
-        return Ok(None);
-    };
-    Ok(Some(DropFit { viscosity_factor: m, clock, period: clock.scale * tm, decay: gm / clock.scale }))
+    Ok(out)
 }
 
 fn drop_with(drop: &LinearDrop, m: f64) -> LinearDrop {
@@ -480,6 +492,15 @@ mod tests {
         assert!(worst < 2e-4 * a.peak(), "largest change {worst:.3e} of a peak {:.3e}", a.peak());
         // the first peak of the eq. 18 start, 1.58% at 0.24 T_Lamb (docs/validation.md)
         assert!((a.peak() - 0.01577).abs() < 1e-4, "peak {}", a.peak());
+        // the coarse references of fit_drop's search (64 intervals, 320 steps a Lamb period)
+        for m in [0.5, 1.0, 2.0] {
+            let q = drop_with(&p, m);
+            let (fine, coarse) = (q.history(t_end).unwrap(), q.history_at(t_end, 64, 320).unwrap());
+            let off =
+                (0..fine.d.len()).map(|k| (fine.d[k] - coarse.eval(k as f64 * fine.dt)).abs()).fold(0.0, f64::max);
+            eprintln!("m {m}: the coarse reference is {:.2e} of the peak off", off / fine.peak());
+            assert!(off < 1e-3 * fine.peak(), "m {m}: coarse reference {off:.3e} off");
+        }
     }
 
     /// The known drop of the fit tests: the drop with 1.5 times the viscosity, its
