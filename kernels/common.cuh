@@ -25,6 +25,7 @@ struct Params {
     unsigned density_form;     // 0: summation; 1: continuity (sigma evolved by its rate)
     unsigned density_resum;    // continuity: summation on steps (number from 1) divisible by this; 0 never
     float shift_pt;            // transport-velocity background pressure (Pa): shift form of Adami 2013; 0 = Skillen's
+    unsigned pos_carry;        // 1: compensated drift (the float32 rounding remainder of each position is kept)
 };
 
 
@@ -46,6 +47,14 @@ struct StepState {
     // was launched that step (a step graph leaves it out of the steps that do not re-sum)
     unsigned resum_mark;
 };
+
+// Knuth's two-sum: s = fl(a + b) and the exact error e, a + b = s + e (the intrinsics keep the
+// compiler from contracting or reordering it; src/backend/mod.rs's two_sum is the same sequence).
+__device__ __forceinline__ void two_sum(float a, float b, float& s, float& e) {
+    s = __fadd_rn(a, b);
+    float bb = __fsub_rn(s, a);
+    e = __fadd_rn(__fsub_rn(a, __fsub_rn(s, bb)), __fsub_rn(b, bb));
+}
 
 // The initial evaluation (t = 0, before the first step): dt = 0 and no step counted yet.
 __device__ __forceinline__ bool initial_step(const StepState* st) { return st->steps == 0ull && st->dt == 0.0; }

@@ -66,19 +66,22 @@ extern "C" __global__ void slab_scan(unsigned* counts, unsigned nblocks, unsigne
     }
 }
 
-// Record of particle i: id, phase, position, velocity, acceleration, shift (slab::record_len).
+// Record of particle i: id, phase, position, velocity, acceleration, shift, position remainder
+// (slab::record_len; the last two only where the scene has them).
 template <int D>
 __device__ __forceinline__ void put_record(unsigned* r, unsigned i, const float* const* x, const float* const* v,
                                            const float* const* a, const unsigned* id, const unsigned* phase,
-                                           const float* const* shift) {
+                                           const float* const* shift, const float* const* carry) {
     r[0] = id[i];
     r[1] = phase ? phase[i] : 0u;
+    unsigned co = 2 + (shift[0] ? 4 : 3) * D;
 #pragma unroll
     for (int k = 0; k < D; ++k) {
         r[2 + k] = __float_as_uint(x[k][i]);
         r[2 + D + k] = __float_as_uint(v[k][i]);
         r[2 + 2 * D + k] = __float_as_uint(a[k][i]);
         if (shift[0]) r[2 + 3 * D + k] = __float_as_uint(shift[k][i]);
+        if (carry[0]) r[co + k] = __float_as_uint(carry[k][i]);
     }
 }
 
@@ -87,7 +90,8 @@ __device__ __forceinline__ void put_record(unsigned* r, unsigned i, const float*
 template <int D>
 __device__ void slab_pack(const SlabCut& C, const double* bounds, unsigned n, const unsigned* offsets,
                           const float* const* x, const float* const* v, const float* const* a, const unsigned* id,
-                          const unsigned* phase, const float* const* shift, unsigned* const* out, unsigned rl) {
+                          const unsigned* phase, const float* const* shift, const float* const* carry,
+                          unsigned* const* out, unsigned rl) {
     __shared__ unsigned warp_sums[32];
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned m = i < n ? slab_class(C, bounds, id[i], x[C.axis][i]) : 0u;
@@ -97,7 +101,7 @@ __device__ void slab_pack(const SlabCut& C, const double* bounds, unsigned n, co
         unsigned rank = block_scan_excl(flag, warp_sums, &total);
         if (flag && out[k]) {
             unsigned dst = offsets[k * gridDim.x + blockIdx.x] + rank;
-            put_record<D>(out[k] + (size_t)dst * rl, i, x, v, a, id, phase, shift);
+            put_record<D>(out[k] + (size_t)dst * rl, i, x, v, a, id, phase, shift, carry);
         }
     }
 }
@@ -106,9 +110,10 @@ __device__ void slab_pack(const SlabCut& C, const double* bounds, unsigned n, co
 template <int D>
 __device__ void slab_unpack(const unsigned* rec, unsigned count, unsigned offset, unsigned halo, unsigned rl,
                             float* const* x, float* const* v, float* const* a, unsigned* id, unsigned* phase,
-                            float* const* shift) {
+                            float* const* shift, float* const* carry) {
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= count) return;
+    unsigned co = 2 + (shift[0] ? 4 : 3) * D;
     const unsigned* r = rec + (size_t)i * rl;
     unsigned j = offset + i;
     id[j] = halo ? (r[0] | HALO_BIT) : r[0];
@@ -119,6 +124,7 @@ __device__ void slab_unpack(const unsigned* rec, unsigned count, unsigned offset
         v[k][j] = __uint_as_float(r[2 + D + k]);
         a[k][j] = __uint_as_float(r[2 + 2 * D + k]);
         if (shift[0]) shift[k][j] = __uint_as_float(r[2 + 3 * D + k]);
+        if (carry[0]) carry[k][j] = __uint_as_float(r[co + k]);
     }
 }
 
@@ -149,12 +155,13 @@ __device__ void own_maxima(unsigned n, const float* const* v, const float* const
 
 #define SLAB_FIELDS                                                                                             \
     float *x0, float *x1, float *x2, float *v0, float *v1, float *v2, float *a0, float *a1, float *a2,         \
-        unsigned *id, unsigned *phase, float *s0, float *s1, float *s2
+        unsigned *id, unsigned *phase, float *s0, float *s1, float *s2, float *c0, float *c1, float *c2
 #define SLAB_ARRAYS                        \
     float* x[3] = {x0, x1, x2};            \
     float* v[3] = {v0, v1, v2};            \
     float* a[3] = {a0, a1, a2};            \
-    float* sh[3] = {s0, s1, s2};
+    float* sh[3] = {s0, s1, s2};           \
+    float* cr[3] = {c0, c1, c2};
 
 #define SLAB_PACK_ARGS                                                                                 \
     const SlabCut C, const double *bounds, unsigned n, const unsigned *offsets, SLAB_FIELDS, unsigned *keep, \
@@ -163,7 +170,7 @@ __device__ void own_maxima(unsigned n, const float* const* v, const float* const
     {                                                                           \
         SLAB_ARRAYS                                                             \
         unsigned* out[3] = {keep, left, right};                                 \
-        slab_pack<DIM>(C, bounds, n, offsets, x, v, a, id, phase, sh, out, rl); \
+        slab_pack<DIM>(C, bounds, n, offsets, x, v, a, id, phase, sh, cr, out, rl); \
     }
 extern "C" __global__ void slab_pack_2d(SLAB_PACK_ARGS) SLAB_PACK(2)
 extern "C" __global__ void slab_pack_3d(SLAB_PACK_ARGS) SLAB_PACK(3)
@@ -172,7 +179,7 @@ extern "C" __global__ void slab_pack_3d(SLAB_PACK_ARGS) SLAB_PACK(3)
 #define SLAB_UNPACK(DIM)                                                  \
     {                                                                     \
         SLAB_ARRAYS                                                       \
-        slab_unpack<DIM>(rec, count, offset, halo, rl, x, v, a, id, phase, sh); \
+        slab_unpack<DIM>(rec, count, offset, halo, rl, x, v, a, id, phase, sh, cr); \
     }
 extern "C" __global__ void slab_unpack_2d(SLAB_UNPACK_ARGS) SLAB_UNPACK(2)
 extern "C" __global__ void slab_unpack_3d(SLAB_UNPACK_ARGS) SLAB_UNPACK(3)

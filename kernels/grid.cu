@@ -85,6 +85,21 @@ __device__ __forceinline__ void continuity_reorder(const Params& P, const Contin
     }
 }
 
+// Compensated drift (particles.position_carry; null pointers otherwise): the position remainders
+// into the new order with the positions.
+struct Carry {
+    const float* in[3];
+    float* out[3];
+};
+
+template <int D>
+__device__ __forceinline__ void carry_reorder(const Carry& R, unsigned src, unsigned dst) {
+    if (R.in[0]) {
+#pragma unroll
+        for (int k = 0; k < D; ++k) R.out[k][dst] = R.in[k][src];
+    }
+}
+
 // The paper's cell-range kernel, with CSR offsets: each thread stages its sorted hash in shared
 // memory, thread 0 also the previous block's last hash; thread i then writes cell_start[c] = i
 // for every cell c in (hash[i-1], hash[i]] (empty cells included, so no clearing pass), and the
@@ -93,7 +108,7 @@ template <int D>
 __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const unsigned* perm, unsigned* cell_start,
                                     const float* const* xin, float* const* xout, const float* const* vin,
                                     float* const* vout, const unsigned* id_in, unsigned* id_out,
-                                    const unsigned* ph_in, unsigned* ph_out, const Continuity& C) {
+                                    const unsigned* ph_in, unsigned* ph_out, const Continuity& C, const Carry& R) {
     extern __shared__ unsigned sh_hash[];  // blockDim.x + 1 entries
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned n = P.n;
@@ -117,6 +132,7 @@ __device__ void cell_ranges_reorder(const Params P, const unsigned* hash, const 
     id_out[i] = id_in[j];
     if (ph_in) ph_out[i] = ph_in[j];  // multiphase scenes only
     if (C.sg_in) continuity_reorder<D>(P, C, j, i);
+    carry_reorder<D>(R, j, i);
 }
 
 // The alternative to the paper's kernel: the scan's offsets already are the cell table, so each
@@ -126,7 +142,8 @@ template <int D>
 __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const unsigned* offsets,
                                   const unsigned* bucket, const float* const* xin, float* const* xout,
                                   const float* const* vin, float* const* vout, const unsigned* id_in,
-                                  unsigned* id_out, const unsigned* ph_in, unsigned* ph_out, const Continuity& C) {
+                                  unsigned* id_out, const unsigned* ph_in, unsigned* ph_out, const Continuity& C,
+                                  const Carry& R) {
     unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= P.n) return;
     unsigned dst = rank_in_cell(i, keys[i], offsets, bucket);
@@ -138,13 +155,15 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
     id_out[dst] = id_in[i];
     if (ph_in) ph_out[dst] = ph_in[i];
     if (C.sg_in) continuity_reorder<D>(P, C, i, dst);
+    carry_reorder<D>(R, i, dst);
 }
 
 // The continuity density's arrays (all null with the summation density; the shifts also without
 // shifting).
 #define CONT_ARGS                                                                                          \
     const float *sg_in, const float *ds_in, float *sg_out, float *pres, float2 *pterm, const StepState *st, \
-        const float *shi0, const float *shi1, const float *shi2, float *sho0, float *sho1, float *sho2
+        const float *shi0, const float *shi1, const float *shi2, float *sho0, float *sho1, float *sho2,     \
+        const float *ci0, const float *ci1, const float *ci2, float *co0, float *co1, float *co2
 
 // The component pointers of a reorder's arguments as arrays (the _2d/_3d entry points).
 #define REORDER_ARRAYS                                    \
@@ -152,7 +171,8 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
     float* xo[3] = {xo0, xo1, xo2};                       \
     const float* vi[3] = {vi0, vi1, vi2};                 \
     float* vo[3] = {vo0, vo1, vo2};                       \
-    Continuity C = {sg_in, ds_in, sg_out, pres, pterm, st, {shi0, shi1, shi2}, {sho0, sho1, sho2}};
+    Continuity C = {sg_in, ds_in, sg_out, pres, pterm, st, {shi0, shi1, shi2}, {sho0, sho1, sho2}}; \
+    Carry R = {{ci0, ci1, ci2}, {co0, co1, co2}};
 
 #define CRO_ARGS                                                                                                   \
     const Params P, const unsigned *keys, const unsigned *offsets, const unsigned *bucket, const float *xi0,       \
@@ -162,11 +182,11 @@ __device__ void cell_rank_reorder(const Params P, const unsigned* keys, const un
 
 extern "C" __global__ void cell_rank_reorder_2d(CRO_ARGS) {
     REORDER_ARRAYS
-    cell_rank_reorder<2>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
+    cell_rank_reorder<2>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C, R);
 }
 extern "C" __global__ void cell_rank_reorder_3d(CRO_ARGS) {
     REORDER_ARRAYS
-    cell_rank_reorder<3>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
+    cell_rank_reorder<3>(P, keys, offsets, bucket, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C, R);
 }
 
 #define CRR_ARGS                                                                                                   \
@@ -177,9 +197,9 @@ extern "C" __global__ void cell_rank_reorder_3d(CRO_ARGS) {
 
 extern "C" __global__ void cell_ranges_reorder_2d(CRR_ARGS) {
     REORDER_ARRAYS
-    cell_ranges_reorder<2>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
+    cell_ranges_reorder<2>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C, R);
 }
 extern "C" __global__ void cell_ranges_reorder_3d(CRR_ARGS) {
     REORDER_ARRAYS
-    cell_ranges_reorder<3>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C);
+    cell_ranges_reorder<3>(P, hash, perm, cell_start, xi, xo, vi, vo, id_in, id_out, ph_in, ph_out, C, R);
 }

@@ -14,7 +14,7 @@ for l in sys.stdin:
 }
 cargo build --release --all-targets
 cp target/release/sphgpu .gpu/
-for t in cavity parity params_layout droplet analytic checkpoint watchdog three_d cavity3d dambreak grid; do
+for t in cavity parity params_layout droplet analytic checkpoint watchdog three_d cavity3d dambreak grid drift; do
   cp "$(cargo test --release --no-run --message-format=json 2>/dev/null | exe $t)" ".gpu/$t"
 done
 if command -v mpicc >/dev/null; then

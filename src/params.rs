@@ -102,6 +102,9 @@ pub struct Params {
     /// with p_t > 0 the drift's shift is -(dt^2 / 2) (p_t / m_i) sum_j (V_i^2 + V_j^2) grad W_ij
     /// (Adami, Hu & Adams 2013) instead of the Skillen form of `shift_a`.
     pub shift_pt: f32,
+    /// 1: compensated drift (`particles.position_carry`): each particle keeps the rounding
+    /// remainder of its float32 position and adds it to its next step; 0: plain float32 drift.
+    pub pos_carry: u32,
 }
 
 impl Params {

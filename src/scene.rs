@@ -231,7 +231,23 @@ pub struct Particles {
     /// [`crate::setup::x_split`]. The physics does not change, only the order of the sums.
     #[serde(default)]
     pub x_split: u32,
+    /// Compensated drift: "auto" (default), "on" or "off". On, each particle also keeps the part
+    /// of its position that float32 cannot hold (the steps are summed with Knuth's two-sum), so
+    /// a particle whose step v dt is below the float32 spacing of its coordinate (3e-8 m at
+    /// 0.3 m, 6e-8 m at 0.7 m) still moves instead of being rounded back to where it was.
+    /// "auto": on in multi-phase scenes, whose light phase's sound speed makes the steps about
+    /// sqrt(density ratio) shorter, off in single-phase ones. Costs 2 d floats per particle (the
+    /// remainder and its copy for the sort).
+    #[serde(default = "default_auto")]
+    pub position_carry: String,
 }
+
+fn default_auto() -> String {
+    "auto".into()
+}
+
+/// Values of `particles.position_carry`.
+pub const POSITION_CARRY: [&str; 3] = ["auto", "on", "off"];
 
 /// Particle count from which the automatic neighbour grid uses cells of h (m = 2).
 pub const AUTO_FINE_GRID_MIN_N: usize = 65_536;
@@ -578,6 +594,12 @@ impl Scene {
         if !(self.particles.shifting >= 0.0 && self.particles.shifting <= 10.0) {
             bail!("particles.shifting = {}: must lie in [0, 10] (0 = off, 2 typical)", self.particles.shifting);
         }
+        if !POSITION_CARRY.contains(&self.particles.position_carry.as_str()) {
+            bail!(
+                "particles.position_carry = \"{}\": must be one of {POSITION_CARRY:?} (\"auto\": on with more than one phase)",
+                self.particles.position_carry
+            );
+        }
         let pt = self.particles.transport_pressure;
         if !(pt >= 0.0 && pt.is_finite()) {
             bail!("particles.transport_pressure = {pt}: must be a finite pressure >= 0 Pa (0 = off; rho0 c0^2 / 10 to rho0 c0^2 typical)");
@@ -807,6 +829,15 @@ impl Scene {
     /// Largest speed expected from the scene's forcing (m/s): walls and the initial field.
     pub fn velocity_scale(&self) -> f64 {
         self.max_wall_speed().max(self.initial_velocity.amplitude.abs())
+    }
+
+    /// Compensated drift on? `particles.position_carry`; "auto": with more than one phase.
+    pub fn position_carry(&self) -> bool {
+        match self.particles.position_carry.as_str() {
+            "on" => true,
+            "off" => false,
+            _ => self.phases.len() > 1,
+        }
     }
 
     /// Does the scene have a free surface? Its `particles` (all phases) fill less than

@@ -231,6 +231,7 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
         (scene.surface_tension.coefficient > 0.0 && scene.surface_tension.curvature == "interface") as u32;
     p.density_form = (scene.density == "continuity") as u32;
     p.density_resum = if scene.density == "continuity" { scene.density_resum } else { 0 };
+    p.pos_carry = scene.position_carry() as u32;
     Ok(*p)
 }
 

@@ -25,7 +25,7 @@ const SCENE_CASES: &[(&str, &str)] = &[
     (
         "unknown_key_nested.toml",
         "tests/bad/unknown_key_nested.toml: line 13, column 1: unknown field `spacing`, expected one of `resolution`, \
-         `h_over_dr`, `shifting`, `transport_pressure`, `cells_per_support`, `x_split` (remove it or fix its spelling",
+         `h_over_dr`, `shifting`, `transport_pressure`, `cells_per_support`, `x_split`, `position_carry` (remove it or fix its spelling",
     ),
     ("missing_time.toml", "tests/bad/missing_time.toml: missing field `time`: add it (docs/scenes.md lists every key)"),
     ("wrong_version.toml", "scene version 2 is not supported: this build reads version 1 (set version = 1)"),
@@ -214,6 +214,10 @@ const CLI_CASES: &[CliCase] = &[
     cli(
         &["run", "--backend", "cpu", "-q", "--out", "{out}", "--set", "particles.transport_pressure=100", "--set", "particles.shifting=6", "--t-end", "0.01"],
         &["particles.shifting = 6 and particles.transport_pressure = 100: both shift the particles each drift; set one of them to 0"],
+    ),
+    cli(
+        &["run", "--backend", "cpu", "-q", "--out", "{out}", "--set", "particles.position_carry=\"yes\"", "--t-end", "0.01"],
+        &["particles.position_carry = \"yes\": must be one of [\"auto\", \"on\", \"off\"] (\"auto\": on with more than one phase)"],
     ),
     cli(
         &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "particles.transport_pressure=100", "--t-end", "0.001"],

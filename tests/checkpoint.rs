@@ -95,6 +95,9 @@ fn restored_backend_reports_the_checkpointed_state(opts: sphgpu::backend::Backen
     assert_eq!(be.advance(f64::INFINITY, 300).unwrap(), 300);
     let want = be.diagnostics().unwrap();
     let ck = be.checkpoint().unwrap();
+    if sc.position_carry() {
+        assert!(ck.carry.iter().any(|&e| e != 0.0), "the test needs nonzero position remainders");
+    }
     assert!(want.max_density_dev > 1e-4, "the test needs a density off the lattice's: {}", want.max_density_dev);
     let d = ck.dim;
     let rev = |v: &[f32], w: usize| -> Vec<f32> { v.chunks_exact(w).rev().flatten().copied().collect() };
@@ -107,6 +110,7 @@ fn restored_backend_reports_the_checkpointed_state(opts: sphgpu::backend::Backen
         shift: rev(&ck.shift, d),
         sigma: rev(&ck.sigma, 1),
         dsig: rev(&ck.dsig, 1),
+        carry: rev(&ck.carry, d),
         ..ck.clone()
     };
     for (label, c) in [("as written", &ck), ("reversed", &reversed)] {
@@ -136,6 +140,7 @@ fn restored_backend_reports_the_checkpointed_state(opts: sphgpu::backend::Backen
             assert!(same(&ck.pos, &back.pos, d) && same(&ck.vel, &back.vel, d), "{what}: particle {id}");
             assert!(same(&ck.acc, &back.acc, d) && same(&ck.shift, &back.shift, d), "{what}: particle {id}");
             assert!(same(&ck.sigma, &back.sigma, 1) && same(&ck.dsig, &back.dsig, 1), "{what}: particle {id}");
+            assert!(same(&ck.carry, &back.carry, d), "{what}: particle {id}'s position remainder");
             assert!(ck.phase.is_empty() || ck.phase[i] == back.phase[j], "{what}: particle {id}'s phase");
         }
         // the density a snapshot reports (the VTK frames', the summation's rho) is the state's too
@@ -176,6 +181,21 @@ fn resumed_cpu_run_with_the_continuity_density_is_bit_identical() {
 fn resumed_cpu_run_with_the_continuity_density_and_shifting_is_bit_identical() {
     resumed_equals_uninterrupted(BackendChoice::Cpu, &["density=\"continuity\"", "particles.shifting=6"], true);
 }
+
+/// The compensated drift's position remainders are state: the checkpoint carries them.
+#[test]
+fn resumed_cpu_run_with_the_position_carry_is_bit_identical() {
+    resumed_equals_uninterrupted(BackendChoice::Cpu, &["particles.position_carry=\"on\""], true);
+}
+
+#[test]
+fn resumed_gpu_run_with_the_position_carry_matches_within_float_tolerance() {
+    resumed_equals_uninterrupted(BackendChoice::Cuda, &["particles.position_carry=\"on\""], false);
+}
+
+per_backend!(restored_backend_reports_the_checkpointed_state_position_carry, |o| {
+    restored_backend_reports_the_checkpointed_state(o, &["particles.position_carry=\"on\"", "particles.shifting=2"])
+});
 
 #[test]
 fn resumed_gpu_run_with_the_continuity_density_and_shifting_matches_within_float_tolerance() {

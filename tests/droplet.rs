@@ -9,9 +9,10 @@
 //! backends.
 //! - The validation's verdict since session 29: the period of the linear drop of the same start
 //!   (`linear_drop::fit_drop`, viscosity and time scale fitted) that reproduces the history.
-//!   Measured -6.0% on the CPU; the CUDA variant has not yet run with this band.
-//! - The damped-sine fit about a constant offset, measured +8.9% on the CPU. It fails the
-//!   Laplacian viscous term (-15.5% at this size).
+//!   Measured -5.4% on the CPU with the compensated drift (session 30; -6.0% with the plain
+//!   float32 drift, which rounded the slow particles' late steps away).
+//! - The damped-sine fit about a constant offset, measured +6.5% on the CPU (+8.9% with the
+//!   plain drift). It fails the Laplacian viscous term (-15.5% at this size, plain drift).
 //!
 //! The test also asserts what the issue asks after the run: no gas particle inside the drop, no
 //! drop particle outside it (1.5 dr margin around the drop's equivalent ellipse), particle count
@@ -44,8 +45,8 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.drop_particles_outside
     );
     assert!(
-        (r.rel_error_viscous - 0.089).abs() <= 0.03,
-        "period error against the viscous mode {:+.4}, measured +0.089",
+        (r.rel_error_viscous - 0.065).abs() <= 0.03,
+        "period error against the viscous mode {:+.4}, measured +0.065",
         r.rel_error_viscous
     );
     // the relaxing-offset fit, reported beside: it contains the constant model, so it fits at
@@ -57,9 +58,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
     // the validation's verdict since session 29: the period of the linear drop (same start,
-    // fitted viscosity and time scale) that best reproduces the history. Measured -6.0% on the
-    // CPU at this size (the committed 40 x 40 history, `sphgpu validate droplet --refit`), spread
-    // 1.7% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
+    // fitted viscosity and time scale) that best reproduces the history. Measured -5.4% on the
+    // CPU at this size (`sphgpu validate droplet --resolution 40 --periods 2.5 --sigma 1`),
+    // spread 1.3% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
     // figure sat 1.2 points from the CPU's at this size), and the spread, the amplitude and the
     // distance from linear theory must stay those of a run that follows it
     eprintln!(
@@ -72,14 +73,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.history_error
     );
     assert!(
-        (r.rel_error_linear + 0.060).abs() <= 0.03,
-        "period error of the fitted linear drop {:+.4}, measured -0.060",
+        (r.rel_error_linear + 0.054).abs() <= 0.03,
+        "period error of the fitted linear drop {:+.4}, measured -0.054",
         r.rel_error_linear
     );
     assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
-    // A measured 0.925 (the verdict's own range is 0.5-2)
+    // A measured 0.939 (the verdict's own range is 0.5-2)
     assert!((0.75..1.15).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
-    assert!(r.history_error < 0.25, "rms(D - D_lin) {:.3} of the peak, measured 0.148", r.history_error);
+    assert!(r.history_error < 0.25, "rms(D - D_lin) {:.3} of the peak, measured 0.184", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);
@@ -87,9 +88,10 @@ per_backend!(lamb_period_at_40x40, |opts| {
     assert!(r.drop_particles_start > 150, "drop has {} particles", r.drop_particles_start);
 });
 
-/// "Model no more than a scene needs": a single-phase scene allocates no phase, colour-gradient
-/// or curvature arrays; the droplet adds exactly those (2 phase buffers + curvature + 2 gradient
-/// components = 5 words = 20 bytes per particle in 2D).
+/// "Model no more than a scene needs": a single-phase scene allocates no phase, colour-gradient,
+/// curvature or position-remainder arrays; the droplet adds exactly those (2 phase buffers +
+/// curvature + 2 gradient components + 2 x 2 components of the compensated drift's remainders,
+/// the state and the sort's copy = 9 words = 36 bytes per particle in 2D).
 #[test]
 fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let opts = common::backend(BackendChoice::Cpu).unwrap();
@@ -97,7 +99,7 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let drop = droplet::scene(1.0, 40, 1.0).unwrap();
     let a = sphgpu::solver::build(&cav, &opts).unwrap().memory_bytes();
     let b = sphgpu::solver::build(&drop, &opts).unwrap().memory_bytes();
-    assert_eq!(b - a, 20 * 1600, "extra bytes of the droplet over the cavity at N = 1600: {}", b as i64 - a as i64);
+    assert_eq!(b - a, 36 * 1600, "extra bytes of the droplet over the cavity at N = 1600: {}", b as i64 - a as i64);
 }
 
 /// The static CSF force on the upper half of a drop at rest (lattice start, 60 x 60, sigma = 1):

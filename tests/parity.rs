@@ -380,7 +380,7 @@ fn cpu_and_cuda_agree_on_the_slab_exchange() {
     let (sa, sb) = (cpu.snapshot().unwrap(), gpu.snapshot().unwrap());
     assert_eq!(sa.id, sb.id, "ids after the appends");
     assert_eq!(sa.pos, sb.pos, "positions after the appends");
-    assert_eq!(sa.len(), a.kept + (a.left.len() + a.right.len()) / sphgpu::backend::slab::record_len(2, false));
+    assert_eq!(sa.len(), a.kept + (a.left.len() + a.right.len()) / sphgpu::backend::slab::record_len(2, false, false));
     // more than the GPU's buffers hold (4096): its append goes through checkpoint and reload
     for be in [&mut cpu, &mut gpu] {
         be.slab_append(&ha.left, true).unwrap();

@@ -273,6 +273,11 @@ pub struct Cpu<const D: usize> {
     phase_tmp: Vec<u32>,
     /// Shift displacement of the next drift (particle shifting only; else empty).
     shift: Vec<[f32; D]>,
+    /// Compensated drift (`pos_carry`): the part of each position float32 could not hold,
+    /// x_true = x + xc, |xc| <= half a float32 spacing of x; and its copy for the sort (else
+    /// both empty).
+    xc: Vec<[f32; D]>,
+    xc_tmp: Vec<[f32; D]>,
     /// Continuity density with shifting: the displacement the last drift applied, in the sort's
     /// order, and the density change it made, sum_j F_ij (s_i - s_j') . r_ij, which the closing
     /// kick adds to sigma as an increment, not as a rate (else both empty).
@@ -361,6 +366,8 @@ impl<const D: usize> Cpu<D> {
             phase,
             gradc: if st_on { vec![[0.0; D]; n] } else { Vec::new() },
             shift: if params.shifting() { vec![[0.0; D]; n] } else { Vec::new() },
+            xc: if params.pos_carry != 0 { vec![[0.0; D]; n] } else { Vec::new() },
+            xc_tmp: if params.pos_carry != 0 { vec![[0.0; D]; n] } else { Vec::new() },
             shift_applied: if params.shifting() && params.density_form != 0 { vec![[0.0; D]; n] } else { Vec::new() },
             dsig_shift: if params.shifting() && params.density_form != 0 { vec![0.0; n] } else { Vec::new() },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
@@ -413,6 +420,10 @@ impl<const D: usize> Cpu<D> {
         if self.p.nphase > 1 {
             self.phase.resize(n, 0);
             self.phase_tmp.resize(n, 0);
+        }
+        if self.p.pos_carry != 0 {
+            self.xc.resize(n, [0.0; D]);
+            self.xc_tmp.resize(n, [0.0; D]);
         }
         if self.p.shifting() {
             self.shift.resize(n, [0.0; D]);
@@ -507,6 +518,15 @@ impl<const D: usize> Cpu<D> {
             );
             std::mem::swap(&mut self.sigma, &mut self.pres);
             std::mem::swap(&mut self.dsig, &mut self.dsig_new);
+        }
+        if !self.xc.is_empty() {
+            let (keys, xc) = (&self.keys, &self.xc);
+            self.xc_tmp
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(k, t)| *t = xc[keys[k] as u32 as usize]);
+            std::mem::swap(&mut self.xc, &mut self.xc_tmp);
         }
         if !self.shift_applied.is_empty() {
             // the shift the drift just applied, in the new order (read by the force pass for its
@@ -870,44 +890,78 @@ impl<const D: usize> Cpu<D> {
     }
 
     /// v += dt/2 a; x += dt v, reflecting particles that crossed a wall. Returns crossings.
+    /// With the compensated drift the step is added to x + xc exactly (two-sum) and the
+    /// rounding remainder kept in xc, so steps below float32's spacing of x are not lost.
     fn kick_drift(&mut self, dt: f32) -> u64 {
         let t0 = Instant::now();
         let p = &self.p;
         let a = &self.a;
         let shift = &self.shift;
-        let crossed: u64 = (&mut self.x, &mut self.v)
-            .into_par_iter()
-            .zip(a.par_iter())
-            .enumerate()
-            .with_min_len(4096)
-            .map(|(i, ((x, v), a))| {
-                let mut c = 0u64;
-                for k in 0..D {
-                    v[k] += 0.5 * dt * a[k];
+        // one particle: its position, velocity, acceleration, index and (compensated) carry
+        let one = |x: &mut [f32; D], v: &mut [f32; D], a: &[f32; D], i: usize, mut xc: Option<&mut [f32; D]>| {
+            let mut c = 0u64;
+            if dt <= 0.0 {
+                xc = None; // a zero-length step leaves the remainders as they are
+            }
+            for k in 0..D {
+                v[k] += 0.5 * dt * a[k];
+                let mut e = 0.0f32;
+                if let Some(xc) = xc.as_deref() {
+                    let mut d = dt * v[k];
+                    if !shift.is_empty() {
+                        d += shift[i][k];
+                    }
+                    (x[k], e) = super::two_sum(x[k], d + xc[k]);
+                } else {
                     x[k] += dt * v[k];
                     if !shift.is_empty() {
                         x[k] += shift[i][k];
                     }
-                    if p.periodic & (1 << k) != 0 {
-                        let l = p.box_hi[k] - p.box_lo[k];
-                        if x[k] < p.box_lo[k] {
-                            x[k] += l;
-                        } else if x[k] >= p.box_hi[k] {
-                            x[k] -= l;
-                        }
-                    } else if x[k] < p.box_lo[k] {
-                        x[k] = 2.0 * p.box_lo[k] - x[k];
-                        v[k] = -v[k];
-                        c += 1;
-                    } else if x[k] > p.box_hi[k] {
-                        x[k] = 2.0 * p.box_hi[k] - x[k];
-                        v[k] = -v[k];
-                        c += 1;
-                    }
                 }
-                c
-            })
-            .sum();
+                if p.periodic & (1 << k) != 0 {
+                    let l = p.box_hi[k] - p.box_lo[k];
+                    let w = if x[k] < p.box_lo[k] {
+                        l
+                    } else if x[k] >= p.box_hi[k] {
+                        -l
+                    } else {
+                        0.0
+                    };
+                    if w != 0.0 {
+                        let (y, f) = super::two_sum(x[k], w);
+                        (x[k], e) = (y, e + f);
+                    }
+                } else if x[k] < p.box_lo[k] || x[k] > p.box_hi[k] {
+                    let wall = if x[k] < p.box_lo[k] { p.box_lo[k] } else { p.box_hi[k] };
+                    // the mirror image 2 wall - (x + e) of the true position
+                    let (y, f) = super::two_sum(2.0 * wall, -x[k]);
+                    (x[k], e) = (y, f - e);
+                    v[k] = -v[k];
+                    c += 1;
+                }
+                if let Some(xc) = xc.as_deref_mut() {
+                    xc[k] = e;
+                }
+            }
+            c
+        };
+        let crossed: u64 = if self.xc.is_empty() {
+            (&mut self.x, &mut self.v)
+                .into_par_iter()
+                .zip(a.par_iter())
+                .enumerate()
+                .with_min_len(4096)
+                .map(|(i, ((x, v), a))| one(x, v, a, i, None))
+                .sum()
+        } else {
+            (&mut self.x, &mut self.v, &mut self.xc)
+                .into_par_iter()
+                .zip(a.par_iter())
+                .enumerate()
+                .with_min_len(4096)
+                .map(|(i, ((x, v, xc), a))| one(x, v, a, i, Some(xc)))
+                .sum()
+        };
         self.counters.integrate += t0.elapsed();
         crossed
     }
@@ -1077,6 +1131,7 @@ impl<const D: usize> Backend for Cpu<D> {
             shift: bytemuck::cast_slice(&self.shift).to_vec(),
             sigma: if self.dsig.is_empty() { Vec::new() } else { self.sigma.clone() },
             dsig: self.dsig.clone(),
+            carry: bytemuck::cast_slice(&self.xc).to_vec(),
         })
     }
     fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
@@ -1090,6 +1145,13 @@ impl<const D: usize> Backend for Cpu<D> {
         self.id.copy_from_slice(&c.id);
         self.phase.copy_from_slice(&c.phase);
         self.shift.copy_from_slice(bytemuck::cast_slice(&c.shift));
+        if !self.xc.is_empty() {
+            if c.carry.is_empty() {
+                self.xc.fill([0.0; D]);
+            } else {
+                self.xc.copy_from_slice(bytemuck::cast_slice(&c.carry));
+            }
+        }
         if !self.dsig.is_empty() {
             self.sigma.copy_from_slice(&c.sigma);
             self.dsig.copy_from_slice(&c.dsig);
@@ -1120,6 +1182,7 @@ impl<const D: usize> Backend for Cpu<D> {
         let (axis, n) = (cut.axis as usize, self.x.len());
         // the scene's, not the arrays' (empty in every scene while the backend holds no particle)
         let (multi, shifting) = (self.p.nphase > 1, self.p.shifting());
+        let carry = self.p.pos_carry != 0;
         let mut out = super::slab::SlabOut::default();
         let mut w = 0;
         for i in 0..n {
@@ -1127,9 +1190,10 @@ impl<const D: usize> Backend for Cpu<D> {
             if m & (TO_LEFT | TO_RIGHT) != 0 {
                 let ph = if multi { self.phase[i] } else { 0 };
                 let sh = shifting.then(|| &self.shift[i][..]);
+                let xc = carry.then(|| &self.xc[i][..]);
                 for (bit, buf) in [(TO_LEFT, &mut out.left), (TO_RIGHT, &mut out.right)] {
                     if m & bit != 0 {
-                        put_record(buf, self.id[i], ph, &self.x[i], &self.v[i], &self.a[i], sh);
+                        put_record(buf, self.id[i], ph, &self.x[i], &self.v[i], &self.a[i], sh, xc);
                     }
                 }
             }
@@ -1141,6 +1205,9 @@ impl<const D: usize> Backend for Cpu<D> {
                     }
                     if shifting {
                         self.shift[w] = self.shift[i];
+                    }
+                    if carry {
+                        self.xc[w] = self.xc[i];
                     }
                 }
                 w += 1;
@@ -1154,8 +1221,8 @@ impl<const D: usize> Backend for Cpu<D> {
         Ok(out)
     }
     fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
-        let (multi, shifting) = (self.p.nphase > 1, self.p.shifting());
-        let rl = super::slab::record_len(D, shifting);
+        let (multi, shifting, carry) = (self.p.nphase > 1, self.p.shifting(), self.p.pos_carry != 0);
+        let rl = super::slab::record_len(D, shifting, carry);
         let count = super::slab::record_count(records, rl)?;
         if count == 0 {
             return Ok(());
@@ -1175,6 +1242,9 @@ impl<const D: usize> Backend for Cpu<D> {
             (self.x[i], self.v[i], self.a[i]) = (f(0), f(1), f(2));
             if shifting {
                 self.shift[i] = f(3);
+            }
+            if carry {
+                self.xc[i] = f(super::slab::carry_field(shifting));
             }
         }
         self.grid_valid = false;
@@ -1213,7 +1283,9 @@ impl<const D: usize> Backend for Cpu<D> {
                 + self.dsig.len()
                 + self.dsig_new.len()
                 + self.dsig_shift.len()) as u64
-            + 4 * d * (self.gradc.len() + self.shift.len() + self.shift_applied.len()) as u64
+            + 4 * d
+                * (self.gradc.len() + self.shift.len() + self.shift_applied.len() + self.xc.len() + self.xc_tmp.len())
+                    as u64
             + 4 * self.cell_start.len() as u64
     }
 }

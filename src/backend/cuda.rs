@@ -347,6 +347,9 @@ struct Buffers {
     depth: Option<CudaSlice<f32>>,
     /// Particle-shifting displacement (shifting only).
     shift: Option<[CudaSlice<f32>; 3]>,
+    /// Compensated drift (`pos_carry` only): the float32 remainder of each position, two
+    /// buffers like the positions (the reorder copies one into the other).
+    carry: Option<[[CudaSlice<f32>; 3]; 2]>,
     /// Continuity density with shifting: the displacement the last drift applied, in the step's
     /// new order (the reorder's copy), whose density change the force pass adds to sigma as an
     /// increment (not to the rate the next predictor reads).
@@ -386,6 +389,8 @@ struct Ptrs {
     cfrac: u64,
     depth: u64,
     shift: [u64; 3],
+    /// 0 (null) without the compensated drift.
+    carry: [[u64; 3]; 2],
     /// 0 (null) unless continuity density and shifting.
     shift_applied: [u64; 3],
     /// 0 (null) with the summation density.
@@ -474,6 +479,9 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
         if p.st_at_interface != 0 {
             words += n + crate::physics::kernel::DEPTH_TABLE_LEN as u64; // kernel shares, depth table
         }
+    }
+    if p.pos_carry != 0 {
+        words += 2 * n * d; // compensated drift: position remainders (two buffers)
     }
     if p.shifting() {
         words += n * d; // shifting displacement
@@ -573,6 +581,11 @@ fn alloc_buffers(
             None
         },
         shift: if params.shifting() { Some(three("shifting displacement")?) } else { None },
+        carry: if params.pos_carry != 0 {
+            Some([three("position remainders")?, three("position remainders")?])
+        } else {
+            None
+        },
         shift_applied: if params.shifting() && params.density_form != 0 {
             Some(three("applied shifting displacement")?)
         } else {
@@ -612,6 +625,7 @@ fn ptrs_of(bufs: &Buffers, stream: &Arc<CudaStream>, dim: usize) -> Ptrs {
         cfrac: bufs.cfrac.as_ref().map_or(0, |b| ptr(b, s)),
         depth: bufs.depth.as_ref().map_or(0, |b| ptr(b, s)),
         shift: bufs.shift.as_ref().map_or([0; 3], p3),
+        carry: bufs.carry.as_ref().map_or([[0; 3]; 2], |b| [p3(&b[0]), p3(&b[1])]),
         shift_applied: bufs.shift_applied.as_ref().map_or([0; 3], p3),
         sig_step: bufs.sig_step.as_ref().map_or(0, |b| ptr(b, s)),
         dsig: bufs.dsig.as_ref().map_or(0, |b| ptr(b, s)),
@@ -848,8 +862,12 @@ impl Cuda {
         for k in 0..3 {
             l.arg(&pr.shift[k]);
         }
+        for k in 0..3 {
+            l.arg(&pr.carry[par][k]);
+        }
         // SAFETY: every pointer is a live allocation of at least n elements (third components
-        // alias the first in 2D and are never read); the signature matches kernels/integrate.cu.
+        // alias the first in 2D and are never read; shift and carry null where the scene has
+        // none); the signature matches kernels/integrate.cu.
         unsafe { l.launch(self.cfg(grid, b, 0)) }.map_err(|e| drv(e, "kick_drift"))?;
         mark(&mut events)?;
         // 2. counting sort by cell: scan the counts (unless kick_drift's last block did), bucket,
@@ -921,6 +939,13 @@ impl Cuda {
         }
         for k in 0..3 {
             l.arg(if carry_shift { &pr.shift_applied[k] } else { &null });
+        }
+        // compensated drift: the position remainders into the new order (null without)
+        for k in 0..3 {
+            l.arg(&pr.carry[par][k]);
+        }
+        for k in 0..3 {
+            l.arg(&pr.carry[q][k]);
         }
         // SAFETY: n-element buffers (phase pointers null in single-phase scenes, never read then;
         // the continuity pointers null with the summation density and in the initial step, the
@@ -1134,7 +1159,7 @@ struct SlabUnpack {
 }
 
 impl SlabUnpack {
-    fn launch(&self, s: &CudaStream, f: &CudaFunction, fields: &[u64; 14]) -> Result<()> {
+    fn launch(&self, s: &CudaStream, f: &CudaFunction, fields: &[u64; 17]) -> Result<()> {
         let mut l = s.launch_builder(f);
         l.arg(&self.records).arg(&self.count).arg(&self.offset).arg(&self.halo).arg(&self.rl);
         for x in fields {
@@ -1168,9 +1193,10 @@ fn ensure_len<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
 impl Cuda {
     /// The pointer arguments of the slab kernels: positions, velocities, accelerations, ids,
     /// phases and shifts of the current order (null where the scene has none).
-    fn slab_fields(&self) -> [u64; 14] {
+    fn slab_fields(&self) -> [u64; 17] {
         let (pr, par) = (&self.ptrs, self.parity);
-        let mut f = [0u64; 14];
+        let mut f = [0u64; 17];
+        f[14..17].copy_from_slice(&pr.carry[par]);
         f[0..3].copy_from_slice(&pr.pos[par]);
         f[3..6].copy_from_slice(&pr.vel[0]);
         f[6..9].copy_from_slice(&pr.acc);
@@ -1381,6 +1407,10 @@ impl Backend for Cuda {
                 Some(b) => self.field(b, "downloading density rates")?,
                 None => Vec::new(),
             },
+            carry: match &self.bufs.carry {
+                Some(b) => self.interleave(&b[self.parity])?,
+                None => Vec::new(),
+            },
         })
     }
     fn restore(&mut self, c: &super::Checkpoint) -> Result<()> {
@@ -1400,6 +1430,11 @@ impl Backend for Cuda {
             s.memcpy_htod(&comp(&c.acc, k), &mut self.bufs.acc[k]).map_err(|e| drv(e, "restoring accelerations"))?;
             if let Some(b) = self.bufs.shift.as_mut() {
                 s.memcpy_htod(&comp(&c.shift, k), &mut b[k]).map_err(|e| drv(e, "restoring shifts"))?;
+            }
+            if let Some(b) = self.bufs.carry.as_mut() {
+                // an older checkpoint without them: zero remainders
+                let r = if c.carry.is_empty() { vec![0.0; n] } else { comp(&c.carry, k) };
+                s.memcpy_htod(&r, &mut b[par][k]).map_err(|e| drv(e, "restoring position remainders"))?;
             }
             s.synchronize().map_err(|e| drv(e, "restoring"))?;
         }
@@ -1457,7 +1492,7 @@ impl Backend for Cuda {
         slab::check_density(&self.p)?;
         // the raw copies below do not make the context current themselves
         self.ctx.bind_to_thread().map_err(|e| drv(e, "binding the context"))?;
-        let rl = slab::record_len(d, self.bufs.shift.is_some());
+        let rl = slab::record_len(d, self.bufs.shift.is_some(), self.bufs.carry.is_some());
         let nb = n.div_ceil(SLAB_BLOCK).max(1);
         let fields = self.slab_fields();
         let (xa, id) = (fields[cut.axis as usize], fields[9]);
@@ -1527,14 +1562,15 @@ impl Backend for Cuda {
     }
     fn slab_append(&mut self, records: &[u32], halo: bool) -> Result<()> {
         let d = self.dim;
-        let rl = slab::record_len(d, self.bufs.shift.is_some());
+        let rl = slab::record_len(d, self.bufs.shift.is_some(), self.bufs.carry.is_some());
         let count = slab::record_count(records, rl)?;
         if count == 0 {
             return Ok(());
         }
         if self.n as usize + count > self.cap {
-            let (multi, shifting) = (self.bufs.phase.is_some(), self.bufs.shift.is_some());
-            return slab::append_via_checkpoint(self, records, halo, multi, shifting);
+            let (multi, shifting, carry) =
+                (self.bufs.phase.is_some(), self.bufs.shift.is_some(), self.bufs.carry.is_some());
+            return slab::append_via_checkpoint(self, records, halo, multi, shifting, carry);
             // grows the buffers
         }
         self.ctx.bind_to_thread().map_err(|e| drv(e, "binding the context"))?;

@@ -319,6 +319,10 @@ pub struct Checkpoint {
     /// (both part of the state then); empty with the summation density.
     pub sigma: Vec<f32>,
     pub dsig: Vec<f32>,
+    /// Compensated drift: the float32 remainder of each position (d per particle); empty
+    /// without it. A run that has it resumes a checkpoint without it (an older file) from zero
+    /// remainders, and one that has not drops them (less than half a float32 spacing each).
+    pub carry: Vec<f32>,
 }
 
 impl Checkpoint {
@@ -355,6 +359,7 @@ impl Checkpoint {
             shift: per(&self.shift, d),
             sigma: per(&self.sigma, 1),
             dsig: per(&self.dsig, 1),
+            carry: per(&self.carry, d),
         };
         (std::borrow::Cow::Owned(c), start)
     }
@@ -383,6 +388,12 @@ impl Checkpoint {
                 self.shift.len()
             );
         }
+        if !self.carry.is_empty() && self.carry.len() != nd {
+            anyhow::bail!(
+                "checkpoint's position remainders ({} values) do not fit its {n} particles in {dim}D: the file is damaged; resume from another checkpoint",
+                self.carry.len()
+            );
+        }
         let want = if continuity { n } else { 0 };
         if self.sigma.len() != want || self.dsig.len() != want {
             anyhow::bail!(
@@ -396,6 +407,16 @@ impl Checkpoint {
 /// A stable counting sort of items by their bin `keys[i] < nbins`: the CSR offsets (`nbins + 1`
 /// entries; bin b holds `order[start[b]..start[b + 1]]`) and the items in bin order, in their
 /// given order within a bin.
+/// Knuth's two-sum: s = fl(a + b) and the exact rounding error e, a + b = s + e (any order of
+/// magnitude; no fused or reassociated operation may touch it). kernels/common.cuh's
+/// `two_sum` is the same sequence.
+#[inline(always)]
+pub(crate) fn two_sum(a: f32, b: f32) -> (f32, f32) {
+    let s = a + b;
+    let bb = s - a;
+    (s, (a - (s - bb)) + (b - bb))
+}
+
 pub(crate) fn counting_sort(keys: &[usize], nbins: usize) -> (Vec<usize>, Vec<usize>) {
     let mut start = vec![0usize; nbins + 1];
     for &b in keys {
@@ -518,6 +539,9 @@ mod tests {
         let short_shift = Checkpoint { shift: vec![0.0; 3], ..c.clone() };
         let e = short_shift.check(2, 2, false, true, false).unwrap_err().to_string();
         assert!(e.contains("does not fit its 2 particles") && e.contains("damaged"), "{e}");
+        let odd_carry = Checkpoint { carry: vec![0.0; 3], ..c.clone() };
+        let e = odd_carry.check(2, 2, false, true, false).unwrap_err().to_string();
+        assert!(e.contains("position remainders (3 values)") && e.contains("damaged"), "{e}");
         let odd_phase = Checkpoint { phase: vec![0], ..c };
         assert!(odd_phase.check(2, 2, true, true, false).unwrap_err().to_string().contains("1 / 4 values"));
     }

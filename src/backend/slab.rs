@@ -121,10 +121,16 @@ pub fn classify(cut: &SlabCut, bounds: &[f64], id: u32, c: f32) -> u32 {
     }
 }
 
-/// Words of one particle record: id, phase, position, velocity, acceleration and (with particle
-/// shifting) the shift, each float by its bits.
-pub fn record_len(dim: usize, shifting: bool) -> usize {
-    2 + dim * if shifting { 4 } else { 3 }
+/// Words of one particle record: id, phase, position, velocity, acceleration, (with particle
+/// shifting) the shift and (with the compensated drift) the position remainder, each float by
+/// its bits.
+pub fn record_len(dim: usize, shifting: bool, carry: bool) -> usize {
+    2 + dim * (3 + shifting as usize + carry as usize)
+}
+
+/// The record field (of [`record_field`]) that holds the position remainder.
+pub fn carry_field(shifting: bool) -> usize {
+    3 + shifting as usize
 }
 
 /// Records in `records` of `rl` words each, or an error for a torn message.
@@ -135,25 +141,46 @@ pub fn record_count(records: &[u32], rl: usize) -> Result<usize> {
     Ok(records.len() / rl)
 }
 
-/// Field `k` of record `r` (0 position, 1 velocity, 2 acceleration, 3 shift): `dim` floats.
+/// Field `k` of record `r` (0 position, 1 velocity, 2 acceleration, 3 shift or remainder, 4
+/// remainder after a shift): `dim` floats.
 pub fn record_field(r: &[u32], dim: usize, k: usize) -> impl Iterator<Item = f32> + '_ {
     r[2 + k * dim..2 + (k + 1) * dim].iter().map(|w| f32::from_bits(*w))
 }
 
 /// Append one particle's record to `out` (the layout of [`record_len`]).
-pub fn put_record(out: &mut Vec<u32>, id: u32, phase: u32, x: &[f32], v: &[f32], a: &[f32], shift: Option<&[f32]>) {
+#[allow(clippy::too_many_arguments)]
+pub fn put_record(
+    out: &mut Vec<u32>,
+    id: u32,
+    phase: u32,
+    x: &[f32],
+    v: &[f32],
+    a: &[f32],
+    shift: Option<&[f32]>,
+    carry: Option<&[f32]>,
+) {
     out.push(id);
     out.push(phase);
-    for f in [x, v, a].into_iter().chain(shift) {
+    for f in [x, v, a].into_iter().chain(shift).chain(carry) {
         out.extend(f.iter().map(|w| w.to_bits()));
     }
 }
 
 /// Append the particles of `records` to checkpoint `c`, setting [`HALO_BIT`] in their ids when
 /// `halo`.
-fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, multiphase: bool, shifting: bool) -> Result<()> {
+fn append_records(
+    c: &mut Checkpoint,
+    records: &[u32],
+    halo: bool,
+    multiphase: bool,
+    shifting: bool,
+    carry: bool,
+) -> Result<()> {
     let d = c.dim;
-    let rl = record_len(d, shifting);
+    let rl = record_len(d, shifting, carry);
+    if carry && c.carry.len() != c.pos.len() {
+        c.carry.resize(c.pos.len(), 0.0); // a backend that holds no particle
+    }
     record_count(records, rl)?;
     for r in records.chunks_exact(rl) {
         c.id.push(if halo { r[0] | HALO_BIT } else { r[0] });
@@ -166,25 +193,29 @@ fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, multiphase: b
         if shifting {
             c.shift.extend(record_field(r, d, 3));
         }
+        if carry {
+            c.carry.extend(record_field(r, d, carry_field(shifting)));
+        }
     }
     Ok(())
 }
 
 /// [`Backend::slab_append`] through the checkpoint and [`Backend::reload`] (the CUDA backend,
-/// when the records do not fit its buffers: reload grows them). `multiphase` and `shifting`
-/// are the scene's (a backend that holds no particle has empty phase and shift arrays either way).
+/// when the records do not fit its buffers: reload grows them). `multiphase`, `shifting` and
+/// `carry` are the scene's (a backend that holds no particle has empty arrays either way).
 pub fn append_via_checkpoint<B: Backend + ?Sized>(
     be: &mut B,
     records: &[u32],
     halo: bool,
     multiphase: bool,
     shifting: bool,
+    carry: bool,
 ) -> Result<()> {
     if records.is_empty() {
         return Ok(());
     }
     let mut c = be.checkpoint()?;
-    append_records(&mut c, records, halo, multiphase, shifting)?;
+    append_records(&mut c, records, halo, multiphase, shifting, carry)?;
     be.reload(&c)
 }
 
@@ -283,7 +314,16 @@ mod tests {
                 let s = i * d..(i + 1) * d;
                 for (bit, out) in [(TO_LEFT, &mut l), (TO_RIGHT, &mut r)] {
                     if m & bit != 0 {
-                        put_record(out, c.id[i], 0, &c.pos[s.clone()], &c.vel[s.clone()], &c.acc[s.clone()], None);
+                        put_record(
+                            out,
+                            c.id[i],
+                            0,
+                            &c.pos[s.clone()],
+                            &c.vel[s.clone()],
+                            &c.acc[s.clone()],
+                            None,
+                            None,
+                        );
                     }
                 }
                 if m & KEEP != 0 {
@@ -304,7 +344,7 @@ mod tests {
         be.slab_append(&r, false).unwrap();
         be.slab_append(&l, true).unwrap();
         let after = be.checkpoint().unwrap();
-        let rl = record_len(d, false);
+        let rl = record_len(d, false, false);
         let mut ids = kept_ids.clone();
         ids.extend(r.chunks(rl).map(|w| w[0]));
         ids.extend(l.chunks(rl).map(|w| w[0] | HALO_BIT));
@@ -328,17 +368,19 @@ mod tests {
         assert_eq!((st.u2max, st.a2max), (u2, a2));
     }
 
-    /// A rank that keeps none of its particles and then receives some keeps their phases (the
-    /// flags come from the scene, not from the then empty arrays).
+    /// A rank that keeps none of its particles and then receives some keeps their phases and
+    /// their position remainders (the flags come from the scene, not from the then empty arrays).
     #[test]
-    fn cpu_round_trip_through_zero_particles_keeps_phases() {
+    fn cpu_round_trip_through_zero_particles_keeps_phases_and_remainders() {
         let scene = crate::scene::Scene::load(std::path::Path::new("cases/droplet.toml"))
             .unwrap()
             .with_overrides(&["particles.resolution=24".into()])
             .unwrap();
         let opts = BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
         let mut be = crate::solver::build(&scene, &opts).unwrap();
+        assert_eq!(be.advance(f64::INFINITY, 5).unwrap(), 5);
         let before = be.checkpoint().unwrap();
+        assert!(before.carry.iter().any(|&e| e != 0.0), "nonzero remainders after 5 steps");
         // rank 1 owns nothing: every particle leaves, to the left below 0.5, to the right above
         let bounds = [0.0, 0.5, 0.5, 1.0];
         let c = SlabCut { b0: 0.5, b1: 0.5, ..cut(SlabMode::Migrate) };
@@ -347,8 +389,12 @@ mod tests {
         be.slab_append(&out.left, false).unwrap();
         be.slab_append(&out.right, false).unwrap();
         let after = be.checkpoint().unwrap();
+        let d = before.dim;
         let by_id = |c: &Checkpoint| {
-            let mut v: Vec<(u32, u32)> = c.id.iter().copied().zip(c.phase.iter().copied()).collect();
+            let bits =
+                |v: &[f32], i: usize| -> Vec<u32> { v[i * d..(i + 1) * d].iter().map(|x| x.to_bits()).collect() };
+            let mut v: Vec<(u32, u32, Vec<u32>, Vec<u32>)> =
+                (0..c.id.len()).map(|i| (c.id[i], c.phase[i], bits(&c.pos, i), bits(&c.carry, i))).collect();
             v.sort_unstable();
             v
         };

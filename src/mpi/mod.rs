@@ -302,7 +302,7 @@ fn run_rank(a: &MpiRunArgs, comm: &mut Comm) -> Result<()> {
         skin,
         shifting,
         be,
-        record_len: slab::record_len(d, shifting),
+        record_len: slab::record_len(d, shifting, params.pos_carry != 0),
         n_own,
         seen: vec![0; n_total],
         t: 0.0,

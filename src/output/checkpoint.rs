@@ -3,7 +3,7 @@
 //! Layout (little-endian): the 8 bytes `SPHGPUCK`, a u32 format version, a u64 header length,
 //! the JSON header (scene text, scalars, array lengths, written frames), then the raw arrays
 //! id (u32), pos, vel, acc (f32), phase (u32), shift (f32), and with the continuity density
-//! sigma and its rate (f32).
+//! sigma and its rate (f32), and with the compensated drift the position remainders (f32).
 
 use super::write_atomic;
 use crate::backend::Checkpoint;
@@ -68,6 +68,9 @@ struct Header {
     /// sigma and its rate (continuity density only); absent in older files.
     #[serde(default)]
     nsigma: usize,
+    /// position remainders of the compensated drift; absent in older files.
+    #[serde(default)]
+    ncarry: usize,
 }
 
 fn push_u32(out: &mut Vec<u8>, v: &[u32]) {
@@ -90,6 +93,7 @@ pub fn write(path: &Path, c: &Checkpoint, meta: &RunMeta) -> Result<()> {
         nphase: c.phase.len(),
         nshift: c.shift.len(),
         nsigma: c.sigma.len(),
+        ncarry: c.carry.len(),
     };
     let json = serde_json::to_vec(&h)?;
     let mut out = Vec::with_capacity(json.len() + 4 * (c.id.len() * (2 + 3 * c.dim)));
@@ -105,6 +109,7 @@ pub fn write(path: &Path, c: &Checkpoint, meta: &RunMeta) -> Result<()> {
     push_f32(&mut out, &c.shift);
     push_f32(&mut out, &c.sigma);
     push_f32(&mut out, &c.dsig);
+    push_f32(&mut out, &c.carry);
     write_atomic(path, &out)
 }
 
@@ -140,6 +145,7 @@ pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
     let shift = f32s(take(h.nshift)?);
     let sigma = f32s(take(h.nsigma)?);
     let dsig = f32s(take(h.nsigma)?);
+    let carry = f32s(take(h.ncarry)?);
     let c = Checkpoint {
         dim: h.dim,
         t: h.t,
@@ -155,6 +161,7 @@ pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
         shift,
         sigma,
         dsig,
+        carry,
     };
     Ok((c, h.meta))
 }
@@ -163,8 +170,8 @@ pub fn read(path: &Path) -> Result<(Checkpoint, RunMeta)> {
 mod tests {
     use super::*;
 
-    /// A checkpoint of an older build (its header without the run's wall time, overrides and
-    /// sigma count) still reads, with those fields at their defaults.
+    /// A checkpoint of an older build (its header without the run's wall time, overrides,
+    /// sigma and carry counts) still reads, with those fields at their defaults.
     #[test]
     fn an_older_header_reads_with_defaults() {
         let c = Checkpoint {
@@ -182,6 +189,7 @@ mod tests {
             shift: vec![],
             sigma: vec![],
             dsig: vec![],
+            carry: vec![],
         };
         let meta = RunMeta {
             scene_toml: "name = \"x\"".into(),
@@ -203,6 +211,7 @@ mod tests {
         let mut h: serde_json::Value = serde_json::from_slice(&bytes[20..20 + hl]).unwrap();
         h["meta"].as_object_mut().unwrap().retain(|k, _| k != "wall_s" && k != "overrides");
         h.as_object_mut().unwrap().remove("nsigma");
+        h.as_object_mut().unwrap().remove("ncarry");
         let hj = serde_json::to_vec(&h).unwrap();
         let mut old = bytes[..12].to_vec();
         old.extend_from_slice(&(hj.len() as u64).to_le_bytes());
