@@ -1568,9 +1568,8 @@ impl Backend for Cuda {
             return Ok(());
         }
         if self.n as usize + count > self.cap {
-            let (multi, shifting, carry) =
-                (self.bufs.phase.is_some(), self.bufs.shift.is_some(), self.bufs.carry.is_some());
-            return slab::append_via_checkpoint(self, records, halo, multi, shifting, carry);
+            let with = slab::Carried::of(&self.p);
+            return slab::append_via_checkpoint(self, records, halo, with);
             // grows the buffers
         }
         self.ctx.bind_to_thread().map_err(|e| drv(e, "binding the context"))?;

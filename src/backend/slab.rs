@@ -166,16 +166,26 @@ pub fn put_record(
     }
 }
 
+/// What a scene's particles carry besides id, position, velocity and acceleration: the record
+/// layout of [`record_len`] and the checkpoint arrays that are not empty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Carried {
+    pub multiphase: bool,
+    pub shifting: bool,
+    pub carry: bool,
+}
+
+impl Carried {
+    /// The scene's (a backend that holds no particle has empty arrays either way).
+    pub fn of(p: &crate::params::Params) -> Carried {
+        Carried { multiphase: p.nphase > 1, shifting: p.shifting(), carry: p.pos_carry != 0 }
+    }
+}
+
 /// Append the particles of `records` to checkpoint `c`, setting [`HALO_BIT`] in their ids when
 /// `halo`.
-fn append_records(
-    c: &mut Checkpoint,
-    records: &[u32],
-    halo: bool,
-    multiphase: bool,
-    shifting: bool,
-    carry: bool,
-) -> Result<()> {
+fn append_records(c: &mut Checkpoint, records: &[u32], halo: bool, with: Carried) -> Result<()> {
+    let Carried { multiphase, shifting, carry } = with;
     let d = c.dim;
     let rl = record_len(d, shifting, carry);
     if carry && c.carry.len() != c.pos.len() {
@@ -201,21 +211,18 @@ fn append_records(
 }
 
 /// [`Backend::slab_append`] through the checkpoint and [`Backend::reload`] (the CUDA backend,
-/// when the records do not fit its buffers: reload grows them). `multiphase`, `shifting` and
-/// `carry` are the scene's (a backend that holds no particle has empty arrays either way).
+/// when the records do not fit its buffers: reload grows them).
 pub fn append_via_checkpoint<B: Backend + ?Sized>(
     be: &mut B,
     records: &[u32],
     halo: bool,
-    multiphase: bool,
-    shifting: bool,
-    carry: bool,
+    with: Carried,
 ) -> Result<()> {
     if records.is_empty() {
         return Ok(());
     }
     let mut c = be.checkpoint()?;
-    append_records(&mut c, records, halo, multiphase, shifting, carry)?;
+    append_records(&mut c, records, halo, with)?;
     be.reload(&c)
 }
 
