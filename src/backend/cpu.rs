@@ -237,6 +237,12 @@ fn row_span(p: &Params, x0: f32, hw2: f32, c0: i32) -> (i32, i32) {
     (lo.max(c0 - mx), hi.min(c0 + mx))
 }
 
+/// dst[k] = src[index of keys[k]]: a per-particle array into the sort's new order (the index is
+/// the low 32 bits of each sorted key).
+fn gather<T: Copy + Send + Sync>(keys: &[u64], src: &[T], dst: &mut [T]) {
+    dst.par_iter_mut().enumerate().with_min_len(4096).for_each(|(k, t)| *t = src[keys[k] as u32 as usize]);
+}
+
 /// Harmonic mean 2 a b / (a + b) of two viscosities (Hu & Adams; physics_notes (b)).
 #[inline(always)]
 pub fn harmonic_mean(a: f32, b: f32) -> f32 {
@@ -496,12 +502,7 @@ impl<const D: usize> Cpu<D> {
         std::mem::swap(&mut self.v, &mut self.v_tmp);
         std::mem::swap(&mut self.id, &mut self.id_tmp);
         if !self.phase.is_empty() {
-            let (ph, keys) = (&self.phase, &self.keys);
-            self.phase_tmp
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(4096)
-                .for_each(|(k, t)| *t = ph[keys[k] as u32 as usize]);
+            gather(&self.keys, &self.phase, &mut self.phase_tmp);
             std::mem::swap(&mut self.phase, &mut self.phase_tmp);
         }
         if !self.dsig.is_empty() {
@@ -520,23 +521,13 @@ impl<const D: usize> Cpu<D> {
             std::mem::swap(&mut self.dsig, &mut self.dsig_new);
         }
         if !self.xc.is_empty() {
-            let (keys, xc) = (&self.keys, &self.xc);
-            self.xc_tmp
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(4096)
-                .for_each(|(k, t)| *t = xc[keys[k] as u32 as usize]);
+            gather(&self.keys, &self.xc, &mut self.xc_tmp);
             std::mem::swap(&mut self.xc, &mut self.xc_tmp);
         }
         if !self.shift_applied.is_empty() {
             // the shift the drift just applied, in the new order (read by the force pass for its
             // density change; `shift` itself is rewritten there before the next drift reads it)
-            let (keys, sh) = (&self.keys, &self.shift);
-            self.shift_applied
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(4096)
-                .for_each(|(k, t)| *t = sh[keys[k] as u32 as usize]);
+            gather(&self.keys, &self.shift, &mut self.shift_applied);
         }
         self.counters.sort += t0.elapsed();
     }

@@ -1192,15 +1192,16 @@ fn ensure_len<T: DeviceRepr + cudarc::driver::ValidAsZeroBits>(
 
 impl Cuda {
     /// The pointer arguments of the slab kernels: positions, velocities, accelerations, ids,
-    /// phases and shifts of the current order (null where the scene has none).
+    /// phases, shifts and position remainders of the current order (null where the scene has
+    /// none).
     fn slab_fields(&self) -> [u64; 17] {
         let (pr, par) = (&self.ptrs, self.parity);
         let mut f = [0u64; 17];
-        f[14..17].copy_from_slice(&pr.carry[par]);
         f[0..3].copy_from_slice(&pr.pos[par]);
         f[3..6].copy_from_slice(&pr.vel[0]);
         f[6..9].copy_from_slice(&pr.acc);
         f[11..14].copy_from_slice(&pr.shift);
+        f[14..17].copy_from_slice(&pr.carry[par]);
         f[9] = pr.id[par];
         f[10] = pr.phase[par];
         f
