@@ -266,6 +266,12 @@ pub struct Phase {
     pub density: f64,
     /// Dynamic viscosity mu (Pa s).
     pub viscosity: f64,
+    /// Pressure of this phase on the start lattice (Pa, above `eos.background_pressure`;
+    /// default 0): its particle mass is raised so that the lattice's summation density is the
+    /// Tait density of that pressure, e.g. a drop's Laplace pressure sigma (D-1) / R, so that
+    /// the run starts near equilibrium instead of compressing the drop from rest density.
+    #[serde(default)]
+    pub initial_pressure: f64,
 }
 
 fn default_phase_name() -> String {
@@ -644,6 +650,14 @@ impl Scene {
             if !(p.viscosity > 0.0 && p.viscosity.is_finite()) {
                 bail!("phase[{i}].viscosity = {}: must be a positive dynamic viscosity (Pa s)", p.viscosity);
             }
+            let b = crate::physics::eos::tait_b(self.eos.sound_speed, self.max_density(), self.eos.gamma);
+            // (a bad sound speed or gamma is named by the eos checks below)
+            if b > 0.0 && b.is_finite() && !(p.initial_pressure.is_finite() && p.initial_pressure.abs() <= 0.1 * b) {
+                bail!(
+                    "phase[{i}].initial_pressure = {} Pa: must be finite and within 10% of the Tait stiffness B = rho_max c0^2 / gamma = {b:.4} Pa (a weakly compressible start, density within ~1.4% of rho0); lower it or raise eos.sound_speed",
+                    p.initial_pressure
+                );
+            }
         }
         for (i, f) in self.fill.iter().enumerate() {
             if f.phase as usize >= self.phases.len() {
@@ -816,6 +830,11 @@ impl Scene {
     /// Is axis k periodic?
     pub fn is_periodic(&self, k: usize) -> bool {
         self.domain.periodic.get(k).copied().unwrap_or(false)
+    }
+
+    /// Largest reference density of any phase (kg/m^3), which sets the shared Tait stiffness.
+    pub fn max_density(&self) -> f64 {
+        self.phases.iter().map(|p| p.density).fold(0.0, f64::max)
     }
 
     /// Largest sound speed of any phase (m/s): sqrt(gamma B / rho0) with the shared stiffness

@@ -220,6 +220,10 @@ const CLI_CASES: &[CliCase] = &[
         &["particles.position_carry = \"yes\": must be one of [\"auto\", \"on\", \"off\"] (\"auto\": on with more than one phase)"],
     ),
     cli(
+        &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "phase.1.initial_pressure=50", "--t-end", "0.001"],
+        &["phase[1].initial_pressure = 50 Pa: must be finite and within 10% of the Tait stiffness B = rho_max c0^2 / gamma = 76.1904 Pa"],
+    ),
+    cli(
         &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "particles.transport_pressure=100", "--t-end", "0.001"],
         &["particles.transport_pressure with 2 phases: its shift would move particles across the interface; use it in single-phase scenes"],
     ),

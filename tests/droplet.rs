@@ -9,10 +9,11 @@
 //! backends.
 //! - The validation's verdict since session 29: the period of the linear drop of the same start
 //!   (`linear_drop::fit_drop`, viscosity and time scale fitted) that reproduces the history.
-//!   Measured -5.4% on the CPU with the compensated drift (session 30; -6.0% with the plain
-//!   float32 drift, which rounded the slow particles' late steps away).
-//! - The damped-sine fit about a constant offset, measured +6.5% on the CPU (+8.9% with the
-//!   plain drift). It fails the Laplacian viscous term (-15.5% at this size, plain drift).
+//!   Measured -7.7% on the CPU with the drop started at its Laplace pressure (session 31; -5.4%
+//!   from rest density with the compensated drift, -6.0% with the plain float32 drift).
+//! - The damped-sine fit about a constant offset, measured -4.9% on the CPU (+6.5% from rest
+//!   density, +8.9% with the plain drift). It fails the Laplacian viscous term (-15.5% at this
+//!   size, plain drift).
 //!
 //! The test also asserts what the issue asks after the run: no gas particle inside the drop, no
 //! drop particle outside it (1.5 dr margin around the drop's equivalent ellipse), particle count
@@ -45,10 +46,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.drop_particles_outside
     );
     assert!(
-        (r.rel_error_viscous - 0.065).abs() <= 0.03,
-        "period error against the viscous mode {:+.4}, measured +0.065",
+        (r.rel_error_viscous + 0.049).abs() <= 0.03,
+        "period error against the viscous mode {:+.4}, measured -0.049",
         r.rel_error_viscous
     );
+    // its decay rate: 0.99 of the viscous mode's from the Laplace start (0.57 from rest density,
+    // whose compression wave the fit read as a slower decay)
+    let decay = r.decay_rate / r.decay_rate_viscous;
+    assert!((0.8..1.2).contains(&decay), "decay rate {decay:.3} of the viscous mode's, measured 0.992");
     // the relaxing-offset fit, reported beside: it contains the constant model, so it fits at
     // least as well (a check of its search, not of the physics)
     eprintln!(
@@ -58,9 +63,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
     // the validation's verdict since session 29: the period of the linear drop (same start,
-    // fitted viscosity and time scale) that best reproduces the history. Measured -5.4% on the
+    // fitted viscosity and time scale) that best reproduces the history. Measured -7.7% on the
     // CPU at this size (`sphgpu validate droplet --resolution 40 --periods 2.5 --sigma 1`),
-    // spread 1.3% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
+    // spread 0.75% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
     // figure sat 1.2 points from the CPU's at this size), and the spread, the amplitude and the
     // distance from linear theory must stay those of a run that follows it
     eprintln!(
@@ -73,14 +78,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.history_error
     );
     assert!(
-        (r.rel_error_linear + 0.054).abs() <= 0.03,
-        "period error of the fitted linear drop {:+.4}, measured -0.054",
+        (r.rel_error_linear + 0.077).abs() <= 0.03,
+        "period error of the fitted linear drop {:+.4}, measured -0.077",
         r.rel_error_linear
     );
     assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
-    // A measured 0.939 (the verdict's own range is 0.5-2)
+    // A measured 1.013 (the verdict's own range is 0.5-2)
     assert!((0.75..1.15).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
-    assert!(r.history_error < 0.25, "rms(D - D_lin) {:.3} of the peak, measured 0.184", r.history_error);
+    assert!(r.history_error < 0.20, "rms(D - D_lin) {:.3} of the peak, measured 0.135", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);
@@ -108,14 +113,18 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
 /// where a drop's level sets are tighter than the interface (kappa = 1/(R - d)). Carried to the
 /// interface (`surface_tension.curvature = "interface"`) it is within 1%; the test allows 3%,
 /// and checks the particle form's known excess (8-13%) so that a change of either shows.
+/// Measured from rest density (`initial_pressure = 0`), where the pressure adds no force. With
+/// the case's start at the Laplace pressure the pressure balances all but 6.9% of the CSF force
+/// with the curvature at the interface (16.6% at the particles); from rest density none of it.
 #[test]
 fn static_csf_force_with_the_curvature_at_the_interface() {
-    let force = |curvature: &str| -> f64 {
+    let net = |curvature: &str, p_start: f64| -> f64 {
         let scene = droplet::scene(1.0, 60, 0.1)
             .unwrap()
             .with_overrides(&[
                 "initial_velocity.kind=\"rest\"".to_string(),
                 format!("surface_tension.curvature=\"{curvature}\""),
+                format!("phase.1.initial_pressure={p_start}"),
             ])
             .unwrap();
         let p = sphgpu::setup::params(&scene, sphgpu::setup::particles(&scene).unwrap().len()).unwrap();
@@ -127,10 +136,16 @@ fn static_csf_force_with_the_curvature_at_the_interface() {
             .map(|i| p.mass[1] as f64 * c.acc[2 * i + 1] as f64)
             .sum()
     };
-    let (at_particle, at_interface) = (force("particle") / -2.0 - 1.0, force("interface") / -2.0 - 1.0);
+    let (at_particle, at_interface) = (net("particle", 0.0) / -2.0 - 1.0, net("interface", 0.0) / -2.0 - 1.0);
     eprintln!(
         "static CSF force on the upper half, relative error: particle {at_particle:+.4}, interface {at_interface:+.4}"
     );
     assert!(at_interface.abs() < 0.03, "interface curvature: force off by {at_interface:+.4}");
     assert!((0.08..0.13).contains(&at_particle), "particle curvature: force off by {at_particle:+.4} (known +0.105)");
+    // the case's Laplace start: the net force on the upper half, as a share of the exact -2 sigma
+    let laplace = 1.0 / 0.1875;
+    let (bal_particle, bal_interface) = (net("particle", laplace) / -2.0, net("interface", laplace) / -2.0);
+    eprintln!("net force from the Laplace start, share of -2 sigma: particle {bal_particle:+.4}, interface {bal_interface:+.4}");
+    assert!((0.03..0.10).contains(&bal_interface), "interface curvature: net {bal_interface:+.4}, measured +0.069");
+    assert!((0.12..0.21).contains(&bal_particle), "particle curvature: net {bal_particle:+.4}, measured +0.166");
 }

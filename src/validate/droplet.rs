@@ -241,6 +241,14 @@ pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Res
         format!("output.interval={}", t / 50.0),
         format!("output.vtk_interval={}", t / 4.0),
     ];
+    // a start pressure (the drop's Laplace pressure sigma / R) scales with sigma, as B does
+    let sigma_case = base.surface_tension.coefficient;
+    let mut sets = sets.to_vec();
+    for (k, ph) in base.phases.iter().enumerate() {
+        if ph.initial_pressure != 0.0 {
+            sets.push(format!("phase.{k}.initial_pressure={}", ph.initial_pressure * sigma / sigma_case));
+        }
+    }
     let mut s = base.with_overrides(&sets)?;
     s.name = format!("droplet_sigma{sigma}_n{resolution}");
     Ok(s)
