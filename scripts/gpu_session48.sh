@@ -8,6 +8,7 @@
 #  3. the paper's 120 across, five sigmas;  then 320 across (80 s) and 120 across with a
 #     background pressure of 5 Pa where time is left;
 #  5. the droplet tests on the GPU (the CI band at 40 across) if 70 s are left.
+# STEPS (a list of the step names below) picks and orders the steps.
 # Output: $OUT/log-48.txt and $OUT/r48.tgz holding o48/.
 set -u -o pipefail
 LOG=log-48.txt . "$(dirname "$0")/gpu_env.sh"
@@ -40,14 +41,20 @@ import csv;r=list(csv.DictReader(open('/tmp/f/diagnostics.csv')))
 print('rest $tag: KE max %.2e at t %.4f s, KE at the end %.2e, max speed %.3f m/s'%max((float(x['kinetic_energy']),float(x['t']),float(r[-1]['kinetic_energy']),max(float(y['max_speed']) for y in r)) for x in r))" 2>&1 | tee -a "$L"
   pack
 }
-rest laplace
-rest zero --set phase.1.initial_pressure=0
-drop pl-120 15 120 --sigma 1
-drop pl-160 25 160 --sigma 1
-drop pl-240 45 240 --sigma 1
-drop pl-120-sweep 50 120
-drop pl-320 80 320 --sigma 1
-drop pl-120-bp5 15 120 --sigma 1 --set eos.background_pressure=5
+# STEPS picks and orders them (default all, in this order)
+for st in ${STEPS:-rest-laplace rest-zero pl-120 pl-160 pl-240 pl-120-sweep pl-320 pl-120-bp5}; do
+  case $st in
+    rest-laplace) rest laplace ;;
+    rest-zero) rest zero --set phase.1.initial_pressure=0 ;;
+    pl-120) drop pl-120 15 120 --sigma 1 ;;
+    pl-160) drop pl-160 25 160 --sigma 1 ;;
+    pl-240) drop pl-240 45 240 --sigma 1 ;;
+    pl-120-sweep) drop pl-120-sweep 45 120 ;;
+    pl-320) drop pl-320 80 320 --sigma 1 ;;
+    pl-120-bp5) drop pl-120-bp5 15 120 --sigma 1 --set eos.background_pressure=5 ;;
+    *) say "unknown step $st" ;;
+  esac
+done
 if [ "$(left)" -ge 70 ]; then
   timeout $(( $(left) - 5 )) .gpu/droplet --test-threads 2 --nocapture > /tmp/test-droplet.txt 2>&1
   say "droplet tests rc $?: $(grep -E '^test result' /tmp/test-droplet.txt | tail -1)"

@@ -9,11 +9,13 @@
 //! backends.
 //! - The validation's verdict since session 29: the period of the linear drop of the same start
 //!   (`linear_drop::fit_drop`, viscosity and time scale fitted) that reproduces the history.
-//!   Measured -7.7% on the CPU with the drop started at its Laplace pressure (session 31; -5.4%
-//!   from rest density with the compensated drift, -6.0% with the plain float32 drift).
-//! - The damped-sine fit about a constant offset, measured -4.9% on the CPU (+6.5% from rest
-//!   density, +8.9% with the plain drift). It fails the Laplacian viscous term (-15.5% at this
-//!   size, plain drift).
+//!   Measured +5.3% on the CPU with the case as it is since session 31: the drop started at its
+//!   Laplace pressure, the curvature carried to the interface. With the curvature at the
+//!   particles it was -7.7% (Laplace start), -5.4% from rest density with the compensated drift
+//!   and -6.0% with the plain float32 drift.
+//! - The damped-sine fit about a constant offset, measured +8.3% on the CPU (-4.9% with the
+//!   curvature at the particles, +6.5% from rest density). It fails the Laplacian viscous term
+//!   (-15.5% at this size, plain drift).
 //!
 //! The test also asserts what the issue asks after the run: no gas particle inside the drop, no
 //! drop particle outside it (1.5 dr margin around the drop's equivalent ellipse), particle count
@@ -46,14 +48,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.drop_particles_outside
     );
     assert!(
-        (r.rel_error_viscous + 0.049).abs() <= 0.03,
-        "period error against the viscous mode {:+.4}, measured -0.049",
+        (r.rel_error_viscous - 0.083).abs() <= 0.03,
+        "period error against the viscous mode {:+.4}, measured +0.083",
         r.rel_error_viscous
     );
-    // its decay rate: 0.99 of the viscous mode's from the Laplace start (0.57 from rest density,
+    // its decay rate: 0.97 of the viscous mode's from the Laplace start (0.57 from rest density,
     // whose compression wave the fit read as a slower decay)
     let decay = r.decay_rate / r.decay_rate_viscous;
-    assert!((0.8..1.2).contains(&decay), "decay rate {decay:.3} of the viscous mode's, measured 0.992");
+    assert!((0.8..1.2).contains(&decay), "decay rate {decay:.3} of the viscous mode's, measured 0.968");
     // the relaxing-offset fit, reported beside: it contains the constant model, so it fits at
     // least as well (a check of its search, not of the physics)
     eprintln!(
@@ -63,9 +65,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
     // the validation's verdict since session 29: the period of the linear drop (same start,
-    // fitted viscosity and time scale) that best reproduces the history. Measured -7.7% on the
+    // fitted viscosity and time scale) that best reproduces the history. Measured +5.3% on the
     // CPU at this size (`sphgpu validate droplet --resolution 40 --periods 2.5 --sigma 1`),
-    // spread 0.75% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
+    // spread 0.44% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
     // figure sat 1.2 points from the CPU's at this size), and the spread, the amplitude and the
     // distance from linear theory must stay those of a run that follows it
     eprintln!(
@@ -78,14 +80,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.history_error
     );
     assert!(
-        (r.rel_error_linear + 0.077).abs() <= 0.03,
-        "period error of the fitted linear drop {:+.4}, measured -0.077",
+        (r.rel_error_linear - 0.053).abs() <= 0.03,
+        "period error of the fitted linear drop {:+.4}, measured +0.053",
         r.rel_error_linear
     );
     assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
-    // A measured 1.013 (the verdict's own range is 0.5-2)
-    assert!((0.75..1.15).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
-    assert!(r.history_error < 0.20, "rms(D - D_lin) {:.3} of the peak, measured 0.135", r.history_error);
+    // A measured 1.130 (the verdict's own range is 0.5-2)
+    assert!((0.85..1.35).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
+    assert!(r.history_error < 0.20, "rms(D - D_lin) {:.3} of the peak, measured 0.120", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);
@@ -95,8 +97,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
 
 /// "Model no more than a scene needs": a single-phase scene allocates no phase, colour-gradient,
 /// curvature or position-remainder arrays; the droplet adds exactly those (2 phase buffers +
-/// curvature + 2 gradient components + 2 x 2 components of the compensated drift's remainders,
-/// the state and the sort's copy = 9 words = 36 bytes per particle in 2D).
+/// curvature + 2 gradient components + the other phase's kernel share (the curvature at the
+/// interface) + 2 x 2 components of the compensated drift's remainders, the state and the sort's
+/// copy = 10 words = 40 bytes per particle in 2D), and the interface's depth table.
 #[test]
 fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let opts = common::backend(BackendChoice::Cpu).unwrap();
@@ -104,7 +107,12 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let drop = droplet::scene(1.0, 40, 1.0).unwrap();
     let a = sphgpu::solver::build(&cav, &opts).unwrap().memory_bytes();
     let b = sphgpu::solver::build(&drop, &opts).unwrap().memory_bytes();
-    assert_eq!(b - a, 36 * 1600, "extra bytes of the droplet over the cavity at N = 1600: {}", b as i64 - a as i64);
+    assert_eq!(
+        b - a,
+        (40 * 1600 + 4 * sphgpu::physics::kernel::DEPTH_TABLE_LEN) as u64,
+        "extra bytes of the droplet over the cavity at N = 1600: {}",
+        b as i64 - a as i64
+    );
 }
 
 /// The static CSF force on the upper half of a drop at rest (lattice start, 60 x 60, sigma = 1):
