@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Session 31, third device call (BUDGET s, 190-300), after call 2 (gpu_session47.sh) was lost with its machine.
+# Session 31, third device script (BUDGET s, 190-300). It replaces gpu_session47.sh (removed; in git
+# history at 0d3acc6), a background-pressure / Laplace-start matrix whose call (4) lost its machine.
 # cases/droplet.toml now starts the drop at its Laplace pressure (phase.1.initial_pressure =
 # sigma / R; at 60 across on the CPU that took the case from +8.6% to +1.2%). With the
 # compensated drift and the curvature at the interface, 3 periods:

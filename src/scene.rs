@@ -643,6 +643,8 @@ impl Scene {
         if self.phases.len() > crate::params::MAX_PHASES {
             bail!("{} phases given: at most {} are supported", self.phases.len(), crate::params::MAX_PHASES);
         }
+        // (a bad sound speed or gamma is named by the eos checks below)
+        let b = self.stiffness();
         for (i, p) in self.phases.iter().enumerate() {
             if !(p.density > 0.0 && p.density.is_finite()) {
                 bail!("phase[{i}].density = {}: must be a positive density (kg/m^3)", p.density);
@@ -650,8 +652,6 @@ impl Scene {
             if !(p.viscosity > 0.0 && p.viscosity.is_finite()) {
                 bail!("phase[{i}].viscosity = {}: must be a positive dynamic viscosity (Pa s)", p.viscosity);
             }
-            let b = crate::physics::eos::tait_b(self.eos.sound_speed, self.max_density(), self.eos.gamma);
-            // (a bad sound speed or gamma is named by the eos checks below)
             if b > 0.0 && b.is_finite() && !(p.initial_pressure.is_finite() && p.initial_pressure.abs() <= 0.1 * b) {
                 bail!(
                     "phase[{i}].initial_pressure = {} Pa: must be finite and within 10% of the Tait stiffness B = rho_max c0^2 / gamma = {b:.4} Pa (a weakly compressible start, density within ~1.4% of rho0); lower it or raise eos.sound_speed",
@@ -837,10 +837,15 @@ impl Scene {
         self.phases.iter().map(|p| p.density).fold(0.0, f64::max)
     }
 
+    /// The Tait stiffness B = c0^2 rho_max / gamma (Pa) that all phases share.
+    pub fn stiffness(&self) -> f64 {
+        crate::physics::eos::tait_b(self.eos.sound_speed, self.max_density(), self.eos.gamma)
+    }
+
     /// Largest sound speed of any phase (m/s): sqrt(gamma B / rho0) with the shared stiffness
     /// B = c0^2 rho_max / gamma, i.e. c0 sqrt(rho_max / rho_min).
     pub fn max_sound_speed(&self) -> f64 {
-        let rmax = self.phases.iter().map(|p| p.density).fold(0.0, f64::max);
+        let rmax = self.max_density();
         let rmin = self.phases.iter().map(|p| p.density).fold(f64::INFINITY, f64::min);
         self.eos.sound_speed * (rmax / rmin).sqrt()
     }

@@ -212,12 +212,11 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
         }
     }
     let sigma0 = lattice_sum(d, dr, h);
-    let rho_max = scene.phases.iter().map(|ph| ph.density).fold(0.0, f64::max);
-    let b = eos::tait_b(scene.eos.sound_speed, rho_max, scene.eos.gamma) as f32;
+    let b = scene.stiffness() as f32;
     for (i, ph) in scene.phases.iter().enumerate().take(MAX_PHASES) {
         p.rho0[i] = ph.density as f32;
         // the Tait density of the phase's start pressure (rho0 at 0 Pa) on the full lattice
-        let start = (1.0 + ph.initial_pressure / b as f64).powf(1.0 / scene.eos.gamma);
+        let start = eos::density_ratio(ph.initial_pressure, b as f64, scene.eos.gamma);
         p.mass[i] = (ph.density * start / sigma0) as f32;
         p.mu[i] = ph.viscosity as f32;
         p.eos_b[i] = b;

@@ -151,7 +151,7 @@ fn static_csf_force_with_the_curvature_at_the_interface() {
     assert!(at_interface.abs() < 0.03, "interface curvature: force off by {at_interface:+.4}");
     assert!((0.08..0.13).contains(&at_particle), "particle curvature: force off by {at_particle:+.4} (known +0.105)");
     // the case's Laplace start: the net force on the upper half, as a share of the exact -2 sigma
-    let laplace = 1.0 / 0.1875;
+    let laplace = 1.0 / droplet::R_OVER_L; // sigma / R at sigma = 1 N/m, L = 1 m
     let (bal_particle, bal_interface) = (net("particle", laplace) / -2.0, net("interface", laplace) / -2.0);
     eprintln!("net force from the Laplace start, share of -2 sigma: particle {bal_particle:+.4}, interface {bal_interface:+.4}");
     assert!((0.03..0.10).contains(&bal_interface), "interface curvature: net {bal_interface:+.4}, measured +0.069");

@@ -3,18 +3,10 @@
 # gas, the drop's outer band (3 dr), the largest speeds and the mode-2 surface velocity
 # 2 <u_r cos 2 theta> over that band. Usage: frame_energy.py FRAME.vtu ... (session 29: the frames
 # of scripts/gpu_session41.sh at 0.6 / 0.8 / 1.0 T_Lamb, 320 across; docs/validation.md).
-import numpy as np, re, base64, sys
+import numpy as np, sys, os
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from frame_modes import read  # the .vtu reader
 # masses taken as rho dr^2 (the solver calibrates them to the lattice sum, within ~0.1% of that)
-def read(f):
-    s=open(f).read()
-    out={}
-    for m in re.finditer(r'<DataArray type="(\w+)" Name="(\w+)" NumberOfComponents="(\d+)" format="binary">([^<]*)</DataArray>',s):
-        ty,name,nc,b=m.groups(); raw=base64.b64decode(b)[4:]
-        dt={'Float32':np.float32,'Float64':np.float64,'UInt32':np.uint32,'Int32':np.int32,'UInt8':np.uint8,'Int64':np.int64,'UInt64':np.uint64}[ty]
-        a=np.frombuffer(raw,dtype=dt); out[name]=a.reshape(-1,int(nc)) if int(nc)>1 else a
-    m=re.search(r'<Points>\s*<DataArray type="(\w+)"[^>]*NumberOfComponents="3" format="binary">([^<]*)</DataArray>',s)
-    raw=base64.b64decode(m.group(2))[4:]; out['pos']=np.frombuffer(raw,dtype=np.float32 if m.group(1)=='Float32' else np.float64).reshape(-1,3)
-    return out
 for f in sys.argv[1:]:
     d=read(f); p=d['pos']; v=d['velocity']; ph=d['phase']; rho=d['density']
     N=int(round(np.sqrt(len(ph)))); dr=1.0/N

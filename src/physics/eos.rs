@@ -21,9 +21,23 @@ pub fn pressure(rho: f32, rho0: f32, b: f32, gamma: f32, p_background: f32) -> f
     b * (pw - 1.0) + p_background
 }
 
+/// The inverse of [`pressure`] without the background term: rho / rho0 at Tait pressure `p`
+/// (Pa) for stiffness `b` (Pa), (1 + p / B)^(1/gamma).
+pub fn density_ratio(p: f64, b: f64, gamma: f64) -> f64 {
+    (1.0 + p / b).powf(1.0 / gamma)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[test]
+    fn density_ratio_inverts_the_pressure() {
+        let b = tait_b(23.094, 1.0, 7.0);
+        let r = density_ratio(5.333, b, 7.0);
+        let p = pressure(r as f32, 1.0, b as f32, 7.0, 0.0) as f64;
+        assert!((p - 5.333).abs() < 1e-4, "{p}");
+        assert_eq!(density_ratio(0.0, b, 7.0), 1.0);
+    }
     #[test]
     fn tait_reference_values() {
         let b = tait_b(10.0, 1000.0, 7.0) as f32;

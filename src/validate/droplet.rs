@@ -230,7 +230,7 @@ pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Res
     let u0 = n.capillary * sigma / mu_d;
     let c = (sigma / (rho_d * r * 0.01)).sqrt();
     let t = lamb_period(r, rho_d, rho_g, sigma);
-    let sets = [
+    let mut sets = vec![
         format!("surface_tension.coefficient={sigma}"),
         format!("phase.1.viscosity={mu_d}"),
         format!("phase.0.viscosity={}", mu_d / 100.0),
@@ -243,7 +243,6 @@ pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Res
     ];
     // a start pressure (the drop's Laplace pressure sigma / R) scales with sigma, as B does
     let sigma_case = base.surface_tension.coefficient;
-    let mut sets = sets.to_vec();
     for (k, ph) in base.phases.iter().enumerate() {
         if ph.initial_pressure != 0.0 {
             sets.push(format!("phase.{k}.initial_pressure={}", ph.initial_pressure * sigma / sigma_case));
