@@ -5,7 +5,7 @@
 # sigma / R; at 60 across on the CPU that took the case from +8.6% to +1.2%). With the
 # compensated drift and the curvature at the interface, 3 periods:
 #  1. the drop at rest to 0.5 T_Lamb at 120 across, from rest density and from the Laplace start;
-#  2. sigma 1 at 120 / 160 / 240 across (with rest density these ran away or failed);
+#  2. sigma 1 at 120 / 100 / 160 / 240 across (with rest density these ran away or failed);
 #  3. the paper's 120 across, five sigmas;  then 320 across (80 s) and 120 across with a
 #     background pressure of 5 Pa where time is left;
 #  5. the droplet tests on the GPU (the CI band at 40 across) if 70 s are left.
@@ -48,6 +48,7 @@ for st in ${STEPS:-rest-laplace rest-zero pl-120 pl-160 pl-240 pl-120-sweep pl-3
     rest-laplace) rest laplace ;;
     rest-zero) rest zero --set phase.1.initial_pressure=0 ;;
     pl-120) drop pl-120 15 120 --sigma 1 ;;
+    pl-100) drop pl-100 12 100 --sigma 1 ;;
     pl-160) drop pl-160 25 160 --sigma 1 ;;
     pl-240) drop pl-240 45 240 --sigma 1 ;;
     pl-120-sweep) drop pl-120-sweep 45 120 ;;

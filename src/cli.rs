@@ -773,13 +773,20 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     on_interrupt_checkpoint();
     // the verdict needs linear theory's history of the same start: refuse before running
     let probe = droplet::scene_with(sigmas[0], res, periods, &numbers)?.with_overrides(&a.sets)?;
-    if droplet::reference_drop(&probe, sigmas[0]).is_none() {
+    if droplet::reference_drop(&probe, sigmas[0])?.is_none() {
         bail!(
             "validate droplet: the scene has no eq. 18 start (initial_velocity.kind = \"{}\", not \"drop_mode2\"), so \
              there is no linear history to judge its period against; drop the --set that changes it",
             probe.initial_velocity.kind
         );
     }
+    let built = droplet::drop_radius(&probe)?;
+    println!(
+        "the drop as built: {} lattice particles across, radius {built:.6} m = {:.5} R (the circle of its area); \
+         the references are its periods",
+        res,
+        built / (droplet::R_OVER_L * probe.domain.size[0])
+    );
     let mut results = Vec::new();
     println!(
         "sigma    N      T_visc (s)  linear drop: error  spread   s       m      A      D-D_lin  damped sine: error  \
@@ -909,6 +916,9 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     let sc =
         droplet::scene_with(sigma, a.resolution.unwrap_or(120), 1.0, &droplet_numbers(a)?)?.with_overrides(&a.sets)?;
     let (t_lamb, t_visc, _) = droplet::reference_modes(&sc, sigma)?;
+    let radius = droplet::drop_radius(&sc)?;
+    let r_nominal = droplet::R_OVER_L * sc.domain.size[0];
+    let t_lamb_nominal = droplet::lamb_period(r_nominal, sc.phases[1].density, sc.phases[0].density, sigma);
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join("droplet-refit"));
     crate::output::prepare_dir(&out)?;
     // read and check every history before printing anything
@@ -917,10 +927,11 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading the history {}", path.display()))?;
         let (t, d, t_lamb_run) =
             droplet::read_history(&text).with_context(|| format!("the history {}", path.display()))?;
-        if (t_lamb_run / t_lamb - 1.0).abs() > 1e-5 {
+        // histories before session 32 hold t / T_Lamb of the nominal radius, later ones of the drop as built
+        if (t_lamb_run / t_lamb - 1.0).abs() > 1e-5 && (t_lamb_run / t_lamb_nominal - 1.0).abs() > 1e-5 {
             bail!(
-                "the history {} was run with T_Lamb = {t_lamb_run:.6} s, the scene given here has {t_lamb:.6} s: \
-                 give the run's --sigma and --set overrides",
+                "the history {} was run with T_Lamb = {t_lamb_run:.6} s, the scene given here has {t_lamb:.6} s \
+                 ({t_lamb_nominal:.6} s at the nominal radius): give the run's --sigma, --resolution and --set overrides",
                 path.display()
             );
         }
@@ -928,8 +939,9 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
         histories.push((label, t, d));
     }
     println!(
-        "references: T_Lamb {t_lamb:.6} s, T_visc {t_visc:.6} s (sigma {sigma}); errors against T_visc from fit \
-         starts 0.25 / 0.5 / 0.75 / 1 T_Lamb"
+        "references: T_Lamb {t_lamb:.6} s, T_visc {t_visc:.6} s (sigma {sigma}, the drop as built: radius {radius:.6} m \
+         = {:.5} R); errors against T_visc from fit starts 0.25 / 0.5 / 0.75 / 1 T_Lamb",
+        radius / r_nominal
     );
     println!(
         "(only T_Lamb is checked against the histories: the viscosity, u0 and r0 of the linear reference are the \
@@ -942,7 +954,7 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     let mut charts = Vec::new();
     let t_last = histories.iter().filter_map(|(_, t, _)| t.last().copied()).fold(0.0, f64::max);
     let reference = droplet::reference_history(&sc, sigma, t_last)?;
-    let drop = droplet::reference_drop(&sc, sigma);
+    let drop = droplet::reference_drop(&sc, sigma)?;
     for (label, t, d) in &histories {
         let fits = droplet::refit(t, d, t_lamb, t_visc);
         let clock = match &drop {

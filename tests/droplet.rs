@@ -3,18 +3,21 @@
 //! sigma = 1 N/m, 2.5 Lamb periods, on every backend present.
 //!
 //! Reference: the viscous mode-2 normal mode (`droplet::viscous_mode`), whose period is 7.9%
-//! longer than Lamb's at this case's Ohnesorge number 0.235. Two estimators, both regression
+//! longer than Lamb's at this case's Ohnesorge number 0.235, of the drop as built
+//! (`droplet::drop_radius`: the 172 lattice particles inside R hold 2.7% less area than pi R^2
+//! at this size, so its periods are 2.0% shorter than the nominal drop's). Two estimators, both regression
 //! bands of +- 3 points round their measured values at this under-resolved size (the drop's
 //! radius is 3.75 smoothing lengths): room for float32 and reduction-order differences between
 //! backends.
 //! - The validation's verdict since session 29: the period of the linear drop of the same start
 //!   (`linear_drop::fit_drop`, viscosity and time scale fitted) that reproduces the history.
-//!   Measured +5.3% on the CPU with the case as it is since session 31: the drop started at its
-//!   Laplace pressure, the curvature carried to the interface. With the curvature at the
+//!   Measured +7.5% on the CPU with the case as it is since session 31 (the drop started at its
+//!   Laplace pressure, the curvature carried to the interface), against the built drop's mode
+//!   (session 32; +5.3% against the nominal drop's). Against the nominal drop and with the curvature at the
 //!   particles it was -7.7% (Laplace start), -5.4% from rest density with the compensated drift
 //!   and -6.0% with the plain float32 drift.
-//! - The damped-sine fit about a constant offset, measured +8.3% on the CPU (-4.9% with the
-//!   curvature at the particles, +6.5% from rest density). It fails the Laplacian viscous term
+//! - The damped-sine fit about a constant offset, measured +10.5% on the CPU (+8.3% against the
+//!   nominal drop; there -4.9% with the curvature at the particles, +6.5% from rest density). It fails the Laplacian viscous term
 //!   (-15.5% at this size, plain drift).
 //!
 //! The test also asserts what the issue asks after the run: no gas particle inside the drop, no
@@ -48,14 +51,17 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.drop_particles_outside
     );
     assert!(
-        (r.rel_error_viscous - 0.083).abs() <= 0.03,
-        "period error against the viscous mode {:+.4}, measured +0.083",
+        (r.rel_error_viscous - 0.105).abs() <= 0.03,
+        "period error against the viscous mode {:+.4}, measured +0.105",
         r.rel_error_viscous
     );
-    // its decay rate: 0.97 of the viscous mode's from the Laplace start (0.57 from rest density,
+    // its decay rate: 0.94 of the built drop's viscous mode's from the Laplace start (0.57 from rest density,
     // whose compression wave the fit read as a slower decay)
     let decay = r.decay_rate / r.decay_rate_viscous;
-    assert!((0.8..1.2).contains(&decay), "decay rate {decay:.3} of the viscous mode's, measured 0.968");
+    assert!(
+        (0.8..1.2).contains(&decay),
+        "decay rate {decay:.3} of the viscous mode's, measured 0.943 (0.968 against the nominal drop)"
+    );
     // the relaxing-offset fit, reported beside: it contains the constant model, so it fits at
     // least as well (a check of its search, not of the physics)
     eprintln!(
@@ -65,9 +71,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
     // the validation's verdict since session 29: the period of the linear drop (same start,
-    // fitted viscosity and time scale) that best reproduces the history. Measured +5.3% on the
+    // fitted viscosity and time scale) that best reproduces the history. Measured +7.5% on the
     // CPU at this size (`sphgpu validate droplet --resolution 40 --periods 2.5 --sigma 1`),
-    // spread 0.44% over the fit starts; the band is the same +-3 points (the CUDA backend's damped-sine
+    // spread 0.44% over the fit starts, s 1.069, m 1.05; the band is the same +-3 points (the CUDA backend's damped-sine
     // figure sat 1.2 points from the CPU's at this size), and the spread, the amplitude and the
     // distance from linear theory must stay those of a run that follows it
     eprintln!(
@@ -80,14 +86,14 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.history_error
     );
     assert!(
-        (r.rel_error_linear - 0.053).abs() <= 0.03,
-        "period error of the fitted linear drop {:+.4}, measured +0.053",
+        (r.rel_error_linear - 0.075).abs() <= 0.03,
+        "period error of the fitted linear drop {:+.4}, measured +0.075",
         r.rel_error_linear
     );
     assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
-    // A measured 1.130 (the verdict's own range is 0.5-2)
+    // A measured 1.100 (1.130 against the nominal drop; the verdict's own range is 0.5-2)
     assert!((0.85..1.35).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
-    assert!(r.history_error < 0.20, "rms(D - D_lin) {:.3} of the peak, measured 0.120", r.history_error);
+    assert!(r.history_error < 0.20, "rms(D - D_lin) {:.3} of the peak, measured 0.124", r.history_error);
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);

@@ -650,6 +650,8 @@ pub struct DropletResult {
     pub particles: u64,
     pub periods_run: f64,
     pub period_sph: f64,
+    /// Radius of the drop as built ([`drop_radius`]) (m), whose periods are the references.
+    pub drop_radius: f64,
     pub period_lamb: f64,
     /// (T_sph - T_lamb) / T_lamb.
     pub rel_error: f64,
@@ -774,7 +776,7 @@ pub fn run_numbers(
     let (period, decay) = (fit.period, fit.decay);
     let t_last = t.last().copied().unwrap_or(0.0);
     let reference = reference_history(&sc, sigma, t_last)?;
-    let clock = match reference_drop(&sc, sigma) {
+    let clock = match reference_drop(&sc, sigma)? {
         Some(drop) => linear_clock(&t, &dd, t_lamb, t_visc, &drop, reference.as_ref())?,
         None => LinearClock::none(),
     };
@@ -789,6 +791,7 @@ pub fn run_numbers(
         particles: res.summary.particles,
         periods_run: periods,
         period_sph: period,
+        drop_radius: drop_radius(&sc)?,
         period_lamb: t_lamb,
         rel_error: (period - t_lamb) / t_lamb,
         period_viscous: t_visc,
@@ -893,7 +896,7 @@ fn range(values: impl Iterator<Item = f64> + Clone) -> f64 {
 /// The references of a droplet scene `sc` at surface tension `sigma`: Lamb's period, the viscous
 /// mode's period (s) and its decay rate (1/s).
 pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
-    let r = R_OVER_L * sc.domain.size[0];
+    let r = drop_radius(sc)?;
     let t_lamb = lamb_period(r, sc.phases[1].density, sc.phases[0].density, sigma);
     let (t_visc, decay) = viscous_mode(r, sc.phases[1].density, sc.phases[1].viscosity, sigma)
         .ok_or_else(|| anyhow::anyhow!("droplet sigma = {sigma}: the viscous mode-2 root was not found"))?;
@@ -903,22 +906,48 @@ pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
 /// The linear drop ([`super::linear_drop`]) of a droplet scene at surface tension `sigma`: its
 /// drop phase and eq. 18 start; None when the scene does not start from eq. 18 (a drop at rest
 /// has no history to compare).
-pub fn reference_drop(sc: &Scene, sigma: f64) -> Option<linear_drop::LinearDrop> {
+pub fn reference_drop(sc: &Scene, sigma: f64) -> Result<Option<linear_drop::LinearDrop>> {
     let iv = &sc.initial_velocity;
-    (iv.kind == "drop_mode2").then(|| linear_drop::LinearDrop {
-        radius: R_OVER_L * sc.domain.size[0],
+    if iv.kind != "drop_mode2" {
+        return Ok(None);
+    }
+    Ok(Some(linear_drop::LinearDrop {
+        radius: drop_radius(sc)?,
         density: sc.phases[1].density,
         viscosity: sc.phases[1].viscosity,
         sigma,
         u0: iv.amplitude,
         r0: iv.r0,
-    })
+    }))
+}
+
+/// The radius (m) of the drop the scene builds: that of the circle with the drop phase's area,
+/// n dr^2 for its n lattice particles (each starts with the volume dr^2, and the phase keeps its
+/// particles and mass). The references are that drop's. The lattice disk of the nominal radius
+/// R = 0.1875 L holds from 2.7% less area than pi R^2 (40 across) to 1.3% more (80 across), which
+/// moves Lamb's period, proportional to R^1.5, by up to 2% (docs/validation.md).
+pub fn drop_radius(sc: &Scene) -> Result<f64> {
+    if sc.dim != 2 || sc.phases.len() < 2 {
+        bail!(
+            "the droplet references need a 2D scene with a drop phase (phase 1), not {}D with {} phase(s)",
+            sc.dim,
+            sc.phases.len()
+        );
+    }
+    let n = crate::setup::particles(sc)?.phase.iter().filter(|&&p| p == 1).count();
+    if n == 0 {
+        bail!(
+            "the droplet scene builds no drop particle (phase 1): its drop is thinner than one spacing dr = {}",
+            sc.spacing()
+        );
+    }
+    Ok(sc.spacing() * (n as f64 / std::f64::consts::PI).sqrt())
 }
 
 /// Linear theory's history for a droplet scene ([`reference_drop`]) to `t_end` (s) over the
 /// slowest clock the fits search; None without an eq. 18 start.
 pub fn reference_history(sc: &Scene, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
-    match reference_drop(sc, sigma) {
+    match reference_drop(sc, sigma)? {
         Some(d) if t_end > 0.0 => d.history(linear_drop::reference_span(t_end)).map(Some),
         _ => Ok(None),
     }
@@ -1044,6 +1073,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 r.amplitude_linear,
                 r.decay_linear,
                 r.history_error,
+                r.drop_radius,
             ]
         })
         .collect();
@@ -1077,13 +1107,16 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                 "amplitude_linear",
                 "decay_linear",
                 "history_error",
+                "drop_radius",
             ],
             &rows,
         )
         .as_bytes(),
     )?;
     output::write_atomic(&dir.join("droplet_sweep.json"), serde_json::to_string_pretty(results)?.as_bytes())?;
-    let r0 = results.first().map_or(R_OVER_L, |_| R_OVER_L);
+    // the curves of the drop as built (the runs of a sweep share its lattice), its viscosity
+    // from the case's Oh^2 at the nominal radius as the scene sets it
+    let r0 = results.first().map_or(R_OVER_L, |r| r.drop_radius);
     let oh2 = results.first().map_or(CA2_OVER_WE, |r| r.numbers.ca2_over_we);
     let lamb: Vec<(f64, f64)> =
         (0..=60).map(|k| 0.2 * 30f64.powf(k as f64 / 60.0)).map(|s| (s, lamb_period(r0, 1.0, 0.001, s))).collect();
@@ -1102,7 +1135,7 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
                     points: (0..=60)
                         .map(|k| 0.2 * 30f64.powf(k as f64 / 60.0))
                         .filter_map(|s| {
-                            let mu = (oh2 * r0 * s).sqrt();
+                            let mu = (oh2 * R_OVER_L * s).sqrt();
                             viscous_mode(r0, 1.0, mu, s).map(|(t, _)| (s, t))
                         })
                         .collect(),
@@ -1191,6 +1224,30 @@ pub fn write_outputs(dir: &Path, results: &[DropletResult]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The built drop's radius is the circle of its lattice particles' area, counted here from
+    /// the lattice points (i + 1/2, j + 1/2) dr inside R in integers: 172 of them at 40 across
+    /// (R = 7.5 dr), 1576 at the paper's 120 (R = 22.5 dr), so R_eff / R = 0.98657 and 0.99545.
+    #[test]
+    fn the_built_drop_has_the_area_of_its_particles() {
+        for (n, count, ratio) in [(40u32, 172usize, 0.98657), (80, 716, 1.00645), (120, 1576, 0.99545)] {
+            let sc = scene(1.0, n, 1.0).unwrap();
+            // (2i + 1 - n)^2 + (2j + 1 - n)^2 <= (2 R n)^2 with R n = 0.1875 n lattice spacings
+            let r2 = (2.0 * R_OVER_L * n as f64).powi(2);
+            let lattice = (0..n as i64)
+                .flat_map(|i| (0..n as i64).map(move |j| (i, j)))
+                .filter(|&(i, j)| (((2 * i + 1 - n as i64).pow(2) + (2 * j + 1 - n as i64).pow(2)) as f64) <= r2)
+                .count();
+            assert_eq!(lattice, count, "{n} across");
+            let r = drop_radius(&sc).unwrap();
+            let dr = 1.0 / n as f64;
+            assert!((std::f64::consts::PI * r * r / (count as f64 * dr * dr) - 1.0).abs() < 1e-12);
+            assert!((r / R_OVER_L - ratio).abs() < 1e-5, "{n} across: R_eff / R = {}", r / R_OVER_L);
+            // the references are that drop's: Lamb's period scales with R^1.5
+            let (t_lamb, _, _) = reference_modes(&sc, 1.0).unwrap();
+            assert!((t_lamb / lamb_period(R_OVER_L, 1.0, 0.001, 1.0) - ratio.powf(1.5)).abs() < 1e-5);
+        }
+    }
 
     /// The fit on synthetic damped sines sampled like the validation (T_Lamb / 50, from a
     /// quarter period on), with no damping, a third of this case's decay and the decay itself
