@@ -8,6 +8,8 @@
 #  2. sigma 1 at 120 / 100 / 160 / 240 across (with rest density these ran away or failed);
 #  3. the paper's 120 across, five sigmas;  then 320 across (80 s) and 120 across with a
 #     background pressure of 5 Pa where time is left;
+#  4. (session 32) 160 / 240 / 320 across with eos.background_pressure = 5 Pa, and 240 across
+#     with the plain float32 drift (position_carry off);
 #  5. the droplet tests on the GPU (the CI band at 40 across) if 70 s are left.
 # STEPS (a list of the step names below) picks and orders the steps.
 # Output: $OUT/log-48.txt and $OUT/r48.tgz holding o48/.
@@ -54,6 +56,10 @@ for st in ${STEPS:-rest-laplace rest-zero pl-120 pl-160 pl-240 pl-120-sweep pl-3
     pl-120-sweep) drop pl-120-sweep 45 120 ;;
     pl-320) drop pl-320 80 320 --sigma 1 ;;
     pl-120-bp5) drop pl-120-bp5 15 120 --sigma 1 --set eos.background_pressure=5 ;;
+    pl-160-bp5) drop pl-160-bp5 20 160 --sigma 1 --set eos.background_pressure=5 ;;
+    pl-240-bp5) drop pl-240-bp5 45 240 --sigma 1 --set eos.background_pressure=5 ;;
+    pl-320-bp5) drop pl-320-bp5 80 320 --sigma 1 --set eos.background_pressure=5 ;;
+    pl-240-plain) drop pl-240-plain 45 240 --sigma 1 --set particles.position_carry=\"off\" ;;
     *) say "unknown step $st" ;;
   esac
 done
