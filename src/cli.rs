@@ -204,7 +204,8 @@ pub struct ValidateArgs {
     /// Droplet: refit recorded deformation histories (droplet_history_sigma*.csv of an earlier
     /// run) instead of running: both offset models (constant, as the validation, and relaxing)
     /// from 0.25 / 0.5 / 0.75 / 1 T_Lamb, against the references of the scene with one --sigma
-    /// (default 1) and the run's --set overrides; table to the terminal and OUT/droplet_refit.csv.
+    /// (default 1), the run's --resolution (default 120: the references are those of the drop that
+    /// lattice builds) and its --set overrides; table to the terminal and OUT/droplet_refit.csv.
     #[arg(long, value_name = "HISTORY.csv")]
     pub refit: Vec<PathBuf>,
     #[command(flatten)]

@@ -278,7 +278,7 @@ const CLI_CASES: &[CliCase] = &[
     cli(
         &["validate", "droplet", "--refit", "docs/results/droplet-history-40-cpu.csv", "--sigma", "2", "--out", "{out}"],
         &["the history docs/results/droplet-history-40-cpu.csv was run with T_Lamb = 0.208364 s, the scene given here \
-           has 0.147336 s: give the run's --sigma and --set overrides"],
+           has 0.146332 s (0.147336 s at the nominal radius): give the run's --sigma, --resolution and --set overrides"],
     ),
     cli(
         &["validate", "droplet", "--refit", "docs/results/droplet-history-40-cpu.csv", "--sigma", "1,2", "--out", "{out}"],

@@ -474,7 +474,9 @@ fn a_single_variant_names_its_rung_folder() {
 /// `validate droplet --refit`: the recorded 100-across history of the better-conditioned drop
 /// (docs/results), refitted through the command line with that case's overrides, gives the
 /// periods of the scipy refit (docs/results/droplet-conditioning-interface-refit-cpu.csv: -6.63%
-/// with a constant offset, -1.14% with a relaxing one, from 0.25 T_Lamb) in droplet_refit.csv.
+/// with a constant offset, -1.14% with a relaxing one, from 0.25 T_Lamb, against the nominal
+/// radius) in droplet_refit.csv, moved to the drop as built: at 100 across it has 1.00521 R and
+/// a viscous period 0.78% longer, so (1 - 0.0663) / 1.0078 - 1 = -7.35% and -1.90%.
 #[test]
 fn droplet_refit_of_a_recorded_history() {
     let tmp = TempDir::new("refit");
@@ -484,6 +486,8 @@ fn droplet_refit_of_a_recorded_history() {
         "droplet",
         "--refit",
         "docs/results/droplet-conditioning-interface-history-100-cpu.csv",
+        "--resolution",
+        "100",
         "--set",
         "initial_velocity.amplitude=1.92022737",
         "--set",
@@ -499,7 +503,7 @@ fn droplet_refit_of_a_recorded_history() {
     assert_eq!(lines.next(), Some("run,model,err_025,err_05,err_075,err_1,spread,decay_rate,relax_rate,rms"));
     let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
     assert_eq!(rows.len(), 2, "{text}");
-    for (row, model, want) in [(&rows[0], "const", -0.06628), (&rows[1], "relax", -0.01141)] {
+    for (row, model, want) in [(&rows[0], "const", -0.07353), (&rows[1], "relax", -0.01905)] {
         assert_eq!(row[0], "droplet-conditioning-interface-history-100-cpu");
         assert_eq!(row[1], model);
         let err: f64 = row[2].parse().unwrap();
@@ -509,7 +513,8 @@ fn droplet_refit_of_a_recorded_history() {
     assert!(std::fs::metadata(&png).map(|m| m.len() > 10_000).unwrap_or(false), "no chart {}", png.display());
     // the verdict's fit, the linear drop of the same start: the record of
     // scripts/droplet_linear_records.sh (docs/results/droplet-linear-clock-conditioned.csv,
-    // row interface-100-cpu: -2.03% from t = 0, spread 0.64%, m 1.48)
+    // row interface-100-cpu: -2.03% from t = 0, spread 0.64%, m 1.48, against the nominal radius;
+    // -2.81%, spread 0.65%, m 1.48 against the drop as built)
     let text = read(&tmp.path().join("droplet_refit_linear.csv"));
     let mut lines = text.lines();
     assert_eq!(
@@ -517,8 +522,8 @@ fn droplet_refit_of_a_recorded_history() {
         Some("run,err_0,err_025,err_05,spread,time_scale,viscosity_factor,amplitude,offset,rms,decay,history_error")
     );
     let row: Vec<f64> = lines.next().unwrap().split(',').skip(1).map(|x| x.parse().unwrap()).collect();
-    assert!((row[0] + 0.02028).abs() < 5e-4, "period error {}", row[0]);
-    assert!((row[3] - 0.00639).abs() < 5e-4, "spread {}", row[3]);
+    assert!((row[0] + 0.02810).abs() < 5e-4, "period error {}", row[0]);
+    assert!((row[3] - 0.00650).abs() < 5e-4, "spread {}", row[3]);
     assert!((row[5] - 1.479).abs() < 0.01, "viscosity factor {}", row[5]);
 }
 

@@ -229,7 +229,6 @@ pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Res
     let mu_d = (n.ca2_over_we * r * sigma * rho_d).sqrt();
     let u0 = n.capillary * sigma / mu_d;
     let c = (sigma / (rho_d * r * 0.01)).sqrt();
-    let t = lamb_period(r, rho_d, rho_g, sigma);
     let mut sets = vec![
         format!("surface_tension.coefficient={sigma}"),
         format!("phase.1.viscosity={mu_d}"),
@@ -237,9 +236,6 @@ pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Res
         format!("initial_velocity.amplitude={u0}"),
         format!("eos.sound_speed={c}"),
         format!("particles.resolution={resolution}"),
-        format!("time.t_end={}", periods * t),
-        format!("output.interval={}", t / 50.0),
-        format!("output.vtk_interval={}", t / 4.0),
     ];
     // a start pressure (the drop's Laplace pressure sigma / R) scales with sigma, as B does
     let sigma_case = base.surface_tension.coefficient;
@@ -248,7 +244,15 @@ pub fn scene_with(sigma: f64, resolution: u32, periods: f64, n: &Numbers) -> Res
             sets.push(format!("phase.{k}.initial_pressure={}", ph.initial_pressure * sigma / sigma_case));
         }
     }
-    let mut s = base.with_overrides(&sets)?;
+    let s = base.with_overrides(&sets)?;
+    // the run's length and sampling in periods of the drop as built ([`drop_radius`]), whose
+    // references the validation compares with
+    let t_built = lamb_period(drop_radius(&s)?, rho_d, rho_g, sigma);
+    let mut s = s.with_overrides(&[
+        format!("time.t_end={}", periods * t_built),
+        format!("output.interval={}", t_built / 50.0),
+        format!("output.vtk_interval={}", t_built / 4.0),
+    ])?;
     s.name = format!("droplet_sigma{sigma}_n{resolution}");
     Ok(s)
 }
