@@ -774,14 +774,14 @@ fn validate_droplet(a: &ValidateArgs) -> Result<()> {
     on_interrupt_checkpoint();
     // the verdict needs linear theory's history of the same start: refuse before running
     let probe = droplet::scene_with(sigmas[0], res, periods, &numbers)?.with_overrides(&a.sets)?;
-    if droplet::reference_drop(&probe, sigmas[0])?.is_none() {
+    let built = droplet::drop_radius(&probe)?;
+    if droplet::reference_drop(&probe, built, sigmas[0]).is_none() {
         bail!(
             "validate droplet: the scene has no eq. 18 start (initial_velocity.kind = \"{}\", not \"drop_mode2\"), so \
              there is no linear history to judge its period against; drop the --set that changes it",
             probe.initial_velocity.kind
         );
     }
-    let built = droplet::drop_radius(&probe)?;
     println!(
         "the drop as built: {} lattice particles across, radius {built:.6} m = {:.5} R (the circle of its area); \
          the references are its periods",
@@ -916,8 +916,8 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     };
     let sc =
         droplet::scene_with(sigma, a.resolution.unwrap_or(120), 1.0, &droplet_numbers(a)?)?.with_overrides(&a.sets)?;
-    let (t_lamb, t_visc, _) = droplet::reference_modes(&sc, sigma)?;
     let radius = droplet::drop_radius(&sc)?;
+    let (t_lamb, t_visc, _) = droplet::reference_modes(&sc, radius, sigma)?;
     let r_nominal = droplet::R_OVER_L * sc.domain.size[0];
     let t_lamb_nominal = droplet::lamb_period(r_nominal, sc.phases[1].density, sc.phases[0].density, sigma);
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join("validate").join("droplet-refit"));
@@ -954,8 +954,8 @@ fn refit_droplet(a: &ValidateArgs) -> Result<()> {
     let mut linear_rows = Vec::new();
     let mut charts = Vec::new();
     let t_last = histories.iter().filter_map(|(_, t, _)| t.last().copied()).fold(0.0, f64::max);
-    let reference = droplet::reference_history(&sc, sigma, t_last)?;
-    let drop = droplet::reference_drop(&sc, sigma)?;
+    let reference = droplet::reference_history(&sc, radius, sigma, t_last)?;
+    let drop = droplet::reference_drop(&sc, radius, sigma);
     for (label, t, d) in &histories {
         let fits = droplet::refit(t, d, t_lamb, t_visc);
         let clock = match &drop {

@@ -749,7 +749,8 @@ pub fn run_numbers(
     history_file: Option<&Path>,
 ) -> Result<DropletResult> {
     let sc = scene_with(sigma, resolution, periods, numbers)?.with_overrides(sets)?;
-    let (t_lamb, t_visc, visc_decay) = reference_modes(&sc, sigma)?;
+    let radius = drop_radius(&sc)?;
+    let (t_lamb, t_visc, visc_decay) = reference_modes(&sc, radius, sigma)?;
     let dr = sc.spacing();
     let mut history = Vec::new();
     let mut snaps = Vec::new();
@@ -779,8 +780,8 @@ pub fn run_numbers(
     let relaxed = relaxing.fit;
     let (period, decay) = (fit.period, fit.decay);
     let t_last = t.last().copied().unwrap_or(0.0);
-    let reference = reference_history(&sc, sigma, t_last)?;
-    let clock = match reference_drop(&sc, sigma)? {
+    let reference = reference_history(&sc, radius, sigma, t_last)?;
+    let clock = match reference_drop(&sc, radius, sigma) {
         Some(drop) => linear_clock(&t, &dd, t_lamb, t_visc, &drop, reference.as_ref())?,
         None => LinearClock::none(),
     };
@@ -795,7 +796,7 @@ pub fn run_numbers(
         particles: res.summary.particles,
         periods_run: periods,
         period_sph: period,
-        drop_radius: drop_radius(&sc)?,
+        drop_radius: radius,
         period_lamb: t_lamb,
         rel_error: (period - t_lamb) / t_lamb,
         period_viscous: t_visc,
@@ -897,10 +898,10 @@ fn range(values: impl Iterator<Item = f64> + Clone) -> f64 {
     values.clone().fold(f64::NEG_INFINITY, f64::max) - values.fold(f64::INFINITY, f64::min)
 }
 
-/// The references of a droplet scene `sc` at surface tension `sigma`: Lamb's period, the viscous
-/// mode's period (s) and its decay rate (1/s).
-pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
-    let r = drop_radius(sc)?;
+/// The references of a droplet scene `sc` at surface tension `sigma` for its drop as built, of
+/// radius `r` ([`drop_radius`]): Lamb's period, the viscous mode's period (s) and its decay rate
+/// (1/s).
+pub fn reference_modes(sc: &Scene, r: f64, sigma: f64) -> Result<(f64, f64, f64)> {
     let t_lamb = lamb_period(r, sc.phases[1].density, sc.phases[0].density, sigma);
     let (t_visc, decay) = viscous_mode(r, sc.phases[1].density, sc.phases[1].viscosity, sigma)
         .ok_or_else(|| anyhow::anyhow!("droplet sigma = {sigma}: the viscous mode-2 root was not found"))?;
@@ -908,28 +909,26 @@ pub fn reference_modes(sc: &Scene, sigma: f64) -> Result<(f64, f64, f64)> {
 }
 
 /// The linear drop ([`super::linear_drop`]) of a droplet scene at surface tension `sigma`: its
-/// drop phase and eq. 18 start; None when the scene does not start from eq. 18 (a drop at rest
-/// has no history to compare).
-pub fn reference_drop(sc: &Scene, sigma: f64) -> Result<Option<linear_drop::LinearDrop>> {
+/// drop phase as built (radius `radius`, [`drop_radius`]) and eq. 18 start; None when the scene
+/// does not start from eq. 18 (a drop at rest has no history to compare).
+pub fn reference_drop(sc: &Scene, radius: f64, sigma: f64) -> Option<linear_drop::LinearDrop> {
     let iv = &sc.initial_velocity;
-    if iv.kind != "drop_mode2" {
-        return Ok(None);
-    }
-    Ok(Some(linear_drop::LinearDrop {
-        radius: drop_radius(sc)?,
+    (iv.kind == "drop_mode2").then(|| linear_drop::LinearDrop {
+        radius,
         density: sc.phases[1].density,
         viscosity: sc.phases[1].viscosity,
         sigma,
         u0: iv.amplitude,
         r0: iv.r0,
-    }))
+    })
 }
 
 /// The radius (m) of the drop the scene builds: that of the circle with the drop phase's area,
 /// n dr^2 for its n lattice particles (each starts with the volume dr^2, and the phase keeps its
 /// particles and mass). The references are that drop's. The lattice disk of the nominal radius
 /// R = 0.1875 L holds from 2.7% less area than pi R^2 (40 across) to 1.3% more (80 across), which
-/// moves Lamb's period, proportional to R^1.5, by up to 2% (docs/validation.md).
+/// moves Lamb's period, proportional to R^1.5, by up to 2% (docs/validation.md). It builds the
+/// scene's particles, so a caller computes it once and hands it to the `reference_*` functions.
 pub fn drop_radius(sc: &Scene) -> Result<f64> {
     if sc.dim != 2 || sc.phases.len() < 2 {
         bail!(
@@ -948,10 +947,10 @@ pub fn drop_radius(sc: &Scene) -> Result<f64> {
     Ok(sc.spacing() * (n as f64 / std::f64::consts::PI).sqrt())
 }
 
-/// Linear theory's history for a droplet scene ([`reference_drop`]) to `t_end` (s) over the
-/// slowest clock the fits search; None without an eq. 18 start.
-pub fn reference_history(sc: &Scene, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
-    match reference_drop(sc, sigma)? {
+/// Linear theory's history for a droplet scene ([`reference_drop`], drop radius `radius`) to
+/// `t_end` (s) over the slowest clock the fits search; None without an eq. 18 start.
+pub fn reference_history(sc: &Scene, radius: f64, sigma: f64, t_end: f64) -> Result<Option<linear_drop::History>> {
+    match reference_drop(sc, radius, sigma) {
         Some(d) if t_end > 0.0 => d.history(linear_drop::reference_span(t_end)).map(Some),
         _ => Ok(None),
     }
@@ -1248,7 +1247,7 @@ mod tests {
             assert!((std::f64::consts::PI * r * r / (count as f64 * dr * dr) - 1.0).abs() < 1e-12);
             assert!((r / R_OVER_L - ratio).abs() < 1e-5, "{n} across: R_eff / R = {}", r / R_OVER_L);
             // the references are that drop's: Lamb's period scales with R^1.5
-            let (t_lamb, _, _) = reference_modes(&sc, 1.0).unwrap();
+            let (t_lamb, _, _) = reference_modes(&sc, r, 1.0).unwrap();
             assert!((t_lamb / lamb_period(R_OVER_L, 1.0, 0.001, 1.0) - ratio.powf(1.5)).abs() < 1e-5);
         }
     }
