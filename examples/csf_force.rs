@@ -4,7 +4,8 @@
 use sphgpu::backend::{BackendChoice, BackendOptions};
 fn main() {
     let extra: Vec<String> = std::env::args().skip(1).collect();
-    for res in [40u32, 60, 80, 120] {
+    let list = std::env::var("CSF_RES").unwrap_or_else(|_| "40,60,80,120".into());
+    for res in list.split(',').map(|s| s.trim().parse::<u32>().expect("CSF_RES: comma-separated particle counts")) {
         let mut sets = vec!["initial_velocity.kind=\"rest\"".to_string()];
         sets.extend(extra.iter().cloned());
         let scene = sphgpu::validate::droplet::scene(1.0, res, 1.0).unwrap().with_overrides(&sets).unwrap();

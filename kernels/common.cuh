@@ -21,7 +21,7 @@ struct Params {
     float cell_size[3];  // 1 / inv_cell (m)
     unsigned cell_div_x; // grid cells per support radius along x, m s (particles.x_split = s)
     float clip_pad_x;    // padding of a row's x clipping (m)
-    unsigned st_at_interface;  // surface tension: curvature carried to the interface (1) or not (0)
+    unsigned st_curvature;  // surface tension: curvature flags, 1 carried to the interface, 2 kernel mean, 4 tangential normalisation (Params::CURV_*)
     unsigned density_form;     // 0: summation; 1: continuity (sigma evolved by its rate)
     unsigned density_resum;    // continuity: summation on steps (number from 1) divisible by this; 0 never
     float shift_pt;            // transport-velocity background pressure (Pa): shift form of Adami 2013; 0 = Skillen's

@@ -74,6 +74,7 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float acc[D] = {};
     float si = 0.0f, oth = 0.0f, tot = 0.0f;
+    const bool share = (P.st_curvature & 1u) != 0u;  // CURV_INTERFACE: cfrac and depth allocated
     if (i < P.n) {
         float xi[D];
 #pragma unroll
@@ -84,7 +85,7 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
         float is2 = pterm[i].y;
         for_each_neighbour<D, true>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned) {
             bool other = __ldg(&phase[j]) != pi;
-            if (cfrac) {  // the other phase's share of sum_j V_j W_ij (curvature at the interface)
+            if (share) {  // the other phase's share of sum_j V_j W_ij (curvature at the interface)
                 float wv = kernel_w(r2, inv_h, P.w_norm) * sqrtf(__ldg(&pterm[j]).y);
                 tot += wv;
                 if (other) oth += wv;
@@ -97,14 +98,14 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
     }
 #pragma unroll
     for (int k = 0; k < D; ++k) acc[k] = group_sum(acc[k], tpp);
-    if (cfrac) {  // a scene-wide switch: every lane of the warp takes part
+    if (share) {  // a scene-wide switch: every lane of the warp takes part
         oth = group_sum(oth, tpp);
         tot = group_sum(tot, tpp);
     }
     if (i < P.n && lane == 0) {
 #pragma unroll
         for (int k = 0; k < D; ++k) gc[k][i] = si * acc[k];
-        if (cfrac) cfrac[i] = tot > 0.0f ? oth / tot : 0.0f;
+        if (share) cfrac[i] = tot > 0.0f ? oth / tot : 0.0f;
     }
 }
 
@@ -121,16 +122,19 @@ __device__ __forceinline__ bool unit_normal(const float* g, float eps2, float* n
     return true;
 }
 
-// Curvature as the reproducing divergence of the normal (Adami 2010 eq. 20), reliable pairs only.
+// Curvature as the reproducing divergence of the normal (Adami 2010 eq. 20), reliable pairs only;
+// with CURV_TANGENT (4) normalised by the second moment across the normal, (D - 1) num / sum (r^2 -
+// (r . n_i)^2) F V (the CPU backend's Cpu::curvature explains why).
 template <int D>
 __device__ void curvature(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
                           const float2* __restrict__ pterm, const unsigned* __restrict__ phase,
-                          const float* const* gc, float* __restrict__ kappa, const float* __restrict__ cfrac,
+                          const float* const* gc, float* __restrict__ kappa, float* __restrict__ cfrac,
                           const float* __restrict__ depth, unsigned tpp) {
     unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float num = 0.0f, den = 0.0f;
     bool reliable = false;
+    const bool tangent = (P.st_curvature & 4u) != 0u;
     if (i < P.n) {
         float xi[D], gi[D], ni[D];
 #pragma unroll
@@ -157,23 +161,68 @@ __device__ void curvature(const Params& P, const float* const* x, const unsigned
 #pragma unroll
                 for (int k = 0; k < D; ++k) dot += (ni[k] - phi * nj[k]) * r[k];
                 num += dot * fv;
-                den += r2 * fv;
+                if (tangent) {
+                    float rn = 0.0f;
+#pragma unroll
+                    for (int k = 0; k < D; ++k) rn += r[k] * ni[k];
+                    den += (r2 - rn * rn) * fv;
+                } else {
+                    den += r2 * fv;
+                }
             });
         }
     }
     num = group_sum(num, tpp);
     den = group_sum(den, tpp);
     if (i < P.n && lane == 0) {
-        float k = (reliable && den != 0.0f) ? (float)D * num / den : 0.0f;
-        if (cfrac && k != 0.0f) {
+        float dfac = tangent ? (float)D - 1.0f : (float)D;
+        float k = (reliable && den != 0.0f) ? dfac * num / den : 0.0f;
+        if ((P.st_curvature & 1u) && k != 0.0f) {
             // the curvature of the interface, not of the level set through the particle:
             // kappa / (1 + d kappa / (D - 1)), d the distance into the particle's own phase
             float d = P.h * depth_of(depth, cfrac[i]);
             float q = 1.0f + d * k / ((float)D - 1.0f);
             if (q > 0.25f) k /= q;
         }
-        kappa[i] = k;
+        // CURV_MEAN (2): the raw curvature goes to cfrac (its share, if any, was read above, by
+        // this particle only), and curvature_mean writes the kernel mean to kappa
+        if (P.st_curvature & 2u)
+            cfrac[i] = k;
+        else
+            kappa[i] = k;
     }
+}
+
+// CURV_MEAN (2): kappa_i = sum_j s_ij kappa_j V_j W_ij / sum_j V_j W_ij over the particles with
+// a curvature (i itself included; s_ij = -1 across the interface), from the raw curvatures the
+// curvature pass left in cfrac (the CPU backend's Cpu::curvature_mean).
+template <int D>
+__device__ void curvature_mean(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
+                               const float2* __restrict__ pterm, const unsigned* __restrict__ phase,
+                               float* __restrict__ kappa, const float* __restrict__ raw, unsigned tpp) {
+    unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
+    unsigned i = g / tpp, lane = g & (tpp - 1);
+    float num = 0.0f, den = 0.0f, ki = 0.0f;
+    if (i < P.n) {
+        ki = raw[i];
+        if (ki != 0.0f) {
+            float xi[D];
+#pragma unroll
+            for (int k = 0; k < D; ++k) xi[k] = x[k][i];
+            float inv_h = 1.0f / P.h;
+            unsigned pi = phase[i];
+            for_each_neighbour<D, true>(P, x, cell_start, xi, lane, tpp, [&](unsigned j, const float* r, float r2, unsigned) {
+                float kj = __ldg(&raw[j]);
+                if (kj == 0.0f) return;
+                float wv = kernel_w(r2, inv_h, P.w_norm) * sqrtf(__ldg(&pterm[j]).y);
+                num += (__ldg(&phase[j]) == pi ? kj : -kj) * wv;
+                den += wv;
+            });
+        }
+    }
+    num = group_sum(num, tpp);
+    den = group_sum(den, tpp);
+    if (i < P.n && lane == 0) kappa[i] = (ki != 0.0f && den > 0.0f) ? num / den : ki;
 }
 
 #define ST_ARGS                                                                                                \
@@ -201,6 +250,14 @@ extern "C" __global__ void curvature_3d(ST_ARGS) {
     const float* x[3] = {x0, x1, x2};
     const float* gc[3] = {gc0, gc1, gc2};
     curvature<3>(P, x, cell_start, pterm, phase, gc, kappa, cfrac, depth, tpp);
+}
+extern "C" __global__ void curvature_mean_2d(ST_ARGS) {
+    const float* x[3] = {x0, x1, x2};
+    curvature_mean<2>(P, x, cell_start, pterm, phase, kappa, cfrac, tpp);
+}
+extern "C" __global__ void curvature_mean_3d(ST_ARGS) {
+    const float* x[3] = {x0, x1, x2};
+    curvature_mean<3>(P, x, cell_start, pterm, phase, kappa, cfrac, tpp);
 }
 
 // FULL = false: the single-phase body (no phase ids or CSF; shifting only with SHIFT), chosen by

@@ -89,9 +89,11 @@ pub struct Params {
     /// Padding of the x clipping of a row (m): 1e-4 of the transverse cell, far above float32
     /// rounding, so the clipping never drops a candidate the distance test would keep.
     pub clip_pad_x: f32,
-    /// Surface tension: 1 = the curvature carried to the interface
-    /// (`surface_tension.curvature = "interface"`), 0 = at the particle.
-    pub st_at_interface: u32,
+    /// Surface tension: how the curvature is taken (`surface_tension.curvature`), bit flags
+    /// [`Params::CURV_INTERFACE`] (carried to the interface), [`Params::CURV_MEAN`] (its kernel
+    /// mean, a third pass) and [`Params::CURV_TANGENT`] (the divergence normalised by the
+    /// tangential second moment); 0 = Adami's reproducing divergence at the particle.
+    pub st_curvature: u32,
     /// Density: 0 = summation (sigma_i = sum_j W_ij every step), 1 = continuity (sigma_i
     /// evolved by d sigma_i/dt = sum_j v_ij . grad W_ij from the force pass).
     pub density_form: u32,
@@ -108,6 +110,13 @@ pub struct Params {
 }
 
 impl Params {
+    /// [`Params::st_curvature`]: the curvature carried to the interface along the normal.
+    pub const CURV_INTERFACE: u32 = 1;
+    /// [`Params::st_curvature`]: the curvature replaced by its kernel mean.
+    pub const CURV_MEAN: u32 = 2;
+    /// [`Params::st_curvature`]: the divergence normalised by the tangential second moment.
+    pub const CURV_TANGENT: u32 = 4;
+
     pub fn dim(&self) -> usize {
         self.dim as usize
     }

@@ -84,7 +84,14 @@ pub struct SurfaceTension {
     /// Where the curvature is taken: "particle" (default; Adami 2010: the divergence of the
     /// normal at each particle) or "interface": that curvature carried to the interface along the
     /// normal, kappa / (1 + d kappa / (D - 1)), with d the particle's distance from the interface
-    /// read from its kernel's share of the other phase.
+    /// read from its kernel's share of the other phase; "tangent": the divergence normalised by
+    /// the second moment across the normal, (D - 1) sum (n_i - phi n_j) . r F V / sum (r^2 -
+    /// (r . n_i)^2) F V, which removes the excess of Adami's isotropic normalisation where a
+    /// particle's reliable neighbours lie along the interface; "interface_mean" and
+    /// "tangent_mean": those curvatures averaged over the kernel (the particles within 2h that
+    /// have one, weights V_j W_ij), which removes the bias of the per-particle estimate's noise,
+    /// correlated with the colour gradient, at high resolution (docs/validation.md, "The
+    /// curvature's noise").
     #[serde(default = "default_curvature")]
     pub curvature: String,
 }
@@ -125,6 +132,9 @@ impl Default for SurfaceTension {
         SurfaceTension { coefficient: 0.0, curvature: default_curvature() }
     }
 }
+
+/// The values of `surface_tension.curvature`.
+pub const CURVATURES: [&str; 5] = ["particle", "interface", "interface_mean", "tangent", "tangent_mean"];
 
 fn default_curvature() -> String {
     "particle".into()
@@ -704,10 +714,11 @@ impl Scene {
         if !(st >= 0.0 && st.is_finite()) {
             bail!("surface_tension.coefficient = {st}: must be >= 0 (N/m); 0 turns surface tension off");
         }
-        if !["particle", "interface"].contains(&self.surface_tension.curvature.as_str()) {
+        if !CURVATURES.contains(&self.surface_tension.curvature.as_str()) {
             bail!(
-                "surface_tension.curvature = \"{}\": choose \"particle\" or \"interface\"",
-                self.surface_tension.curvature
+                "surface_tension.curvature = \"{}\": choose one of {}",
+                self.surface_tension.curvature,
+                CURVATURES.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", ")
             );
         }
         if !["laplacian", "monaghan"].contains(&self.viscous_term.as_str()) {

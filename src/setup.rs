@@ -228,8 +228,17 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     p.visc_form = (scene.viscous_term == "monaghan") as u32;
     // threshold of a reliable interface normal, |grad c| > 0.01 / h (pysph's examples; notes (c))
     p.st_eps = (0.01 / h) as f32;
-    p.st_at_interface =
-        (scene.surface_tension.coefficient > 0.0 && scene.surface_tension.curvature == "interface") as u32;
+    p.st_curvature = if scene.surface_tension.coefficient > 0.0 {
+        match scene.surface_tension.curvature.as_str() {
+            "interface" => Params::CURV_INTERFACE,
+            "interface_mean" => Params::CURV_INTERFACE | Params::CURV_MEAN,
+            "tangent" => Params::CURV_TANGENT,
+            "tangent_mean" => Params::CURV_TANGENT | Params::CURV_MEAN,
+            _ => 0,
+        }
+    } else {
+        0
+    };
     p.density_form = (scene.density == "continuity") as u32;
     p.density_resum = if scene.density == "continuity" { scene.density_resum } else { 0 };
     p.pos_carry = scene.position_carry() as u32;

@@ -197,7 +197,7 @@ const CLI_CASES: &[CliCase] = &[
     ),
     cli(
         &["run", "cases/droplet.toml", "--backend", "cpu", "-q", "--out", "{out}", "--set", "surface_tension.curvature=\"mean\"", "--t-end", "0.001"],
-        &["surface_tension.curvature = \"mean\": choose \"particle\" or \"interface\""],
+        &["surface_tension.curvature = \"mean\": choose one of \"particle\", \"interface\", \"interface_mean\", \"tangent\", \"tangent_mean\""],
     ),
     cli(
         &["run", "--backend", "cpu", "-q", "--out", "{out}", "--set", "density=\"sum\"", "--t-end", "0.01"],

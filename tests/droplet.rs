@@ -121,6 +121,47 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     );
 }
 
+/// The static CSF force on the upper half at 240 and 320 across (from rest density, sigma = 1,
+/// exact -2 sigma). The per-particle curvature's noise grows, in units of 1/R, with R / h, and
+/// it is correlated with the particle's exposure to the other phase and so with its colour
+/// gradient: with the curvature carried to the interface their product overestimates the force
+/// by 8.1% / 11.3% at 240 / 320 across (+2.6% at 120). The kernel mean of the curvature
+/// decorrelates them: `"interface_mean"` +0.3% / +1.0%, `"tangent_mean"` (the tangential
+/// normalisation too) +2.1% / +1.6% (measured; scripts/droplet/csf_decompose.py splits the force
+/// into the colour gradient's integral, 0.99 here, and the curvature's weighted mean). Bounds:
+/// the means within 3%, the per-particle form above +6%, so that a change of either shows.
+#[test]
+fn static_csf_force_at_high_resolution_with_the_mean_curvature() {
+    let net = |curvature: &str, res: u32| -> f64 {
+        let scene = droplet::scene(1.0, res, 0.1)
+            .unwrap()
+            .with_overrides(&[
+                "initial_velocity.kind=\"rest\"".to_string(),
+                format!("surface_tension.curvature=\"{curvature}\""),
+                "phase.1.initial_pressure=0".to_string(),
+            ])
+            .unwrap();
+        let p = sphgpu::setup::params(&scene, sphgpu::setup::particles(&scene).unwrap().len()).unwrap();
+        let opts = sphgpu::backend::BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
+        let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
+        let c = be.checkpoint().unwrap();
+        let f: f64 = (0..c.id.len())
+            .filter(|&i| c.pos[2 * i + 1] > 0.5 && c.phase[i] == 1)
+            .map(|i| p.mass[1] as f64 * c.acc[2 * i + 1] as f64)
+            .sum();
+        f / -2.0 - 1.0
+    };
+    for res in [240, 320] {
+        let (raw, mean, tmean) = (net("interface", res), net("interface_mean", res), net("tangent_mean", res));
+        eprintln!(
+            "{res} across: static CSF force off by {raw:+.4} (interface), {mean:+.4} (interface_mean), {tmean:+.4} (tangent_mean)"
+        );
+        assert!(mean.abs() < 0.03, "{res} across, interface_mean: force off by {mean:+.4}");
+        assert!(tmean.abs() < 0.03, "{res} across, tangent_mean: force off by {tmean:+.4}");
+        assert!(raw > 0.06, "{res} across, interface: force off by {raw:+.4} (measured +0.081 / +0.113)");
+    }
+}
+
 /// The static CSF force on the upper half of a drop at rest (lattice start, 60 x 60, sigma = 1):
 /// the exact value is -2 sigma (the Laplace jump sigma/R on the chord 2R). The curvature taken at
 /// the particles overestimates it by 10.5%: the force sits on the heavy side of the interface,

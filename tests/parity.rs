@@ -214,35 +214,58 @@ fn cpu_and_cuda_agree_on_the_droplet() {
     assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
 }
 
-/// The droplet with `surface_tension.curvature = "interface"` (the other phase's kernel share and
-/// the curvature carried to the interface): the same bounds as the default droplet above; and
-/// the option must move the GPU's velocities as it moves the CPU's (1.1e-3 rel L2 after one step
-/// on the CPU), within 25%, so it took effect there in the same way.
-#[test]
-fn cpu_and_cuda_agree_on_the_droplet_with_the_curvature_at_the_interface() {
-    if common::backend(BackendChoice::Cuda).is_none() {
+/// The droplet at 40 across (dt 5e-6) with `surface_tension.curvature = c`, one step on the CPU
+/// and on the GPU; None without a GPU.
+fn droplet_one_step(c: &str) -> Option<(Snapshot, Snapshot)> {
+    common::backend(BackendChoice::Cuda)?;
+    let sc = sphgpu::validate::droplet::scene(1.0, 40, 1.0)
+        .unwrap()
+        .with_overrides(&["time.dt=5e-6".into(), format!("surface_tension.curvature=\"{c}\"")])
+        .unwrap();
+    let (mut c, mut g) = (run(BackendChoice::Cpu, &sc, &[1], None), run(BackendChoice::Cuda, &sc, &[1], None));
+    Some((c.remove(0), g.remove(0)))
+}
+
+/// The droplet with the curvature option `option` against `baseline`: the same bounds as the
+/// default droplet above, and the option must move the GPU's velocities as it moves the CPU's,
+/// within 25%, so it took effect there in the same way.
+fn option_parity(option: &str, baseline: &str) {
+    let (Some((c, g)), Some((c0, g0))) = (droplet_one_step(option), droplet_one_step(baseline)) else {
         return;
-    }
-    let with = |c: &str| {
-        sphgpu::validate::droplet::scene(1.0, 40, 1.0)
-            .unwrap()
-            .with_overrides(&["time.dt=5e-6".into(), format!("surface_tension.curvature=\"{c}\"")])
-            .unwrap()
     };
-    let (si, sp) = (with("interface"), with("particle"));
-    let (c, g) = (run(BackendChoice::Cpu, &si, &[1], None), run(BackendChoice::Cuda, &si, &[1], None));
-    let (c0, g0) = (run(BackendChoice::Cpu, &sp, &[1], None), run(BackendChoice::Cuda, &sp, &[1], None));
-    let dv = common::rel_l2(&c[0].vel, &g[0].vel);
-    let dr = common::rel_l2(&c[0].rho, &g[0].rho);
-    let (moved_cpu, moved_gpu) = (common::rel_l2(&c0[0].vel, &c[0].vel), common::rel_l2(&g0[0].vel, &g[0].vel));
+    let dv = common::rel_l2(&c.vel, &g.vel);
+    let dr = common::rel_l2(&c.rho, &g.rho);
+    let (moved_cpu, moved_gpu) = (common::rel_l2(&c0.vel, &c.vel), common::rel_l2(&g0.vel, &g.vel));
     eprintln!(
-        "droplet (interface curvature) parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}; the option moves the velocities by {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)"
+        "droplet ({option} curvature) parity after 1 step: rel L2 velocity {dv:.3e}, density {dr:.3e}; against {baseline} the option moves the velocities by {moved_cpu:.3e} (CPU) / {moved_gpu:.3e} (GPU)"
     );
     assert!(dv <= 5e-4 && dr <= 1e-6, "velocity {dv:.3e} (bound 5e-4), density {dr:.3e} (bound 1e-6)");
     assert!(
         moved_cpu > 1e-4 && (moved_gpu / moved_cpu - 1.0).abs() < 0.25,
         "the option moves the CPU by {moved_cpu:.3e} and the GPU by {moved_gpu:.3e}"
     );
+}
+
+/// `surface_tension.curvature = "interface"` (the other phase's kernel share and the curvature
+/// carried to the interface) against "particle" (it moves the CPU's velocities by 1.1e-3 rel L2
+/// after one step).
+#[test]
+fn cpu_and_cuda_agree_on_the_droplet_with_the_curvature_at_the_interface() {
+    option_parity("interface", "particle");
+}
+
+/// `surface_tension.curvature = "interface_mean"` (the kernel mean of the interface curvature, a
+/// third pass) against "interface" (it moves the CPU's velocities by 8.9e-4 rel L2 after one step).
+#[test]
+fn cpu_and_cuda_agree_on_the_droplet_with_the_mean_interface_curvature() {
+    option_parity("interface_mean", "interface");
+}
+
+/// `surface_tension.curvature = "tangent_mean"` (the tangential normalisation and the kernel
+/// mean) against "particle" (it moves the CPU's velocities by 1.1e-3 rel L2 after one step).
+#[test]
+fn cpu_and_cuda_agree_on_the_droplet_with_the_mean_tangential_curvature() {
+    option_parity("tangent_mean", "particle");
 }
 
 /// The default cavity (fixed dt 5e-4) on the CPU, advanced 5 steps, and on the GPU (one thread

@@ -293,7 +293,8 @@ pub struct Cpu<const D: usize> {
     gradc: Vec<[f32; D]>,
     kappa: Vec<f32>,
     /// `surface_tension.curvature = "interface"`: the other phase's share of each particle's
-    /// kernel, and the table that turns it into the distance to the interface (else empty).
+    /// kernel, and the table that turns it into the distance to the interface (else empty);
+    /// with the kernel mean (`"*_mean"`) cfrac holds the raw curvatures once the shares are used.
     cfrac: Vec<f32>,
     depth_table: Vec<f32>,
     /// `density = "continuity"`: d sigma/dt of the last force pass and the one being summed
@@ -377,8 +378,12 @@ impl<const D: usize> Cpu<D> {
             shift_applied: if params.shifting() && params.density_form != 0 { vec![[0.0; D]; n] } else { Vec::new() },
             dsig_shift: if params.shifting() && params.density_form != 0 { vec![0.0; n] } else { Vec::new() },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
-            cfrac: if st_on && params.st_at_interface != 0 { vec![0.0; n] } else { Vec::new() },
-            depth_table: if st_on && params.st_at_interface != 0 {
+            cfrac: if st_on && params.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0 {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
+            depth_table: if st_on && params.st_curvature & Params::CURV_INTERFACE != 0 {
                 kernel::plane_depth_table(D, kernel::DEPTH_TABLE_LEN)
             } else {
                 Vec::new()
@@ -445,7 +450,7 @@ impl<const D: usize> Cpu<D> {
         if self.p.st_coef > 0.0 {
             self.gradc.resize(n, [0.0; D]);
             self.kappa.resize(n, 0.0);
-            if !self.depth_table.is_empty() {
+            if !self.cfrac.is_empty() {
                 self.cfrac.resize(n, 0.0);
             }
         }
@@ -466,6 +471,9 @@ impl<const D: usize> Cpu<D> {
         if self.p.st_coef > 0.0 {
             self.colour_gradient();
             self.curvature();
+            if self.p.st_curvature & Params::CURV_MEAN != 0 {
+                self.curvature_mean();
+            }
         }
         self.forces();
     }
@@ -776,7 +784,7 @@ impl<const D: usize> Cpu<D> {
         let inv_h = 1.0 / p.h;
         // one visit per particle: the colour gradient and, with the curvature carried to the
         // interface, the other phase's share of sum_j V_j W_ij (V_j = 1 / sigma_j)
-        let share = !self.cfrac.is_empty();
+        let share = self.p.st_curvature & Params::CURV_INTERFACE != 0;
         let colour = |i: usize| -> ([f32; D], f32) {
             let pi = phase[i];
             let mut acc = [0.0f32; D];
@@ -816,6 +824,14 @@ impl<const D: usize> Cpu<D> {
     /// Curvature by the reproducing divergence of the normal (Adami 2010 eq. 20):
     /// kappa_i = d sum_j (n_i - phi_ij n_j) . grad W_ij V_j / sum_j r_ij . grad W_ij V_j over
     /// pairs whose normals are both reliable (|grad c| > eps); phi = -1 across the interface.
+    /// With [`Params::CURV_TANGENT`] the denominator is the tangential part of the second
+    /// moment, kappa_i = (d - 1) sum_j (n_i - phi_ij n_j) . r_ij F_ij V_j / sum_j (r_ij^2 -
+    /// (r_ij . n_i)^2) F_ij V_j: a unit normal field varies only along the interface (n . dn =
+    /// 0), so only the tangential moment multiplies the curvature in the numerator, and the
+    /// reliable neighbours of a particle near the edge of the interface band lie mostly along
+    /// it, where Adami's isotropic normalisation (the full moment over d) overestimates kappa
+    /// (by 6-10% on the droplet at 40-320 across, scripts/droplet/csf_decompose.py). Both
+    /// agree for an isotropic neighbourhood.
     fn curvature(&mut self) {
         let t0 = Instant::now();
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
@@ -824,6 +840,9 @@ impl<const D: usize> Cpu<D> {
         let (cfrac, table) = (&self.cfrac, &self.depth_table);
         let inv_h = 1.0 / p.h;
         let eps2 = p.st_eps * p.st_eps;
+        let interface = p.st_curvature & Params::CURV_INTERFACE != 0;
+        let tangent = p.st_curvature & Params::CURV_TANGENT != 0;
+        let dfac = if tangent { D as f32 - 1.0 } else { D as f32 };
         let unit = |g: &[f32; D]| -> Option<[f32; D]> {
             let m2: f32 = g.iter().map(|c| c * c).sum();
             if m2 > eps2 {
@@ -859,10 +878,16 @@ impl<const D: usize> Cpu<D> {
                     dot += (ni[k] - phi * nj[k]) * r[k];
                 }
                 num += dot * fv;
-                den += r2 * fv;
+                den += if tangent {
+                    // the moment across the normal: r^2 - (r . n_i)^2
+                    let rn: f32 = (0..D).map(|k| r[k] * ni[k]).sum();
+                    (r2 - rn * rn) * fv
+                } else {
+                    r2 * fv
+                };
             });
-            let k = if den != 0.0 { D as f32 * num / den } else { 0.0 };
-            *kap = if k != 0.0 && !cfrac.is_empty() {
+            let k = if den != 0.0 { dfac * num / den } else { 0.0 };
+            *kap = if k != 0.0 && interface {
                 // the curvature of the interface, not of the level set through the particle: a
                 // particle d inside its phase sees kappa = (D-1)/(R -+ d) on a circle / sphere
                 // of radius R, so kappa_interface = kappa / (1 + d kappa / (D - 1))
@@ -876,6 +901,41 @@ impl<const D: usize> Cpu<D> {
             } else {
                 k
             };
+        });
+        self.counters.surface_tension += t0.elapsed();
+    }
+
+    /// [`Params::CURV_MEAN`] (`surface_tension.curvature = "interface_mean"`, `"tangent_mean"`):
+    /// each particle's curvature replaced by its kernel mean over the particles that have one, kappa_i <- sum_j s_ij
+    /// kappa_j V_j W_ij / sum_j V_j W_ij (j with kappa_j != 0, i itself included; s_ij = -1
+    /// across the interface, where the other side's curvature has the other sign). The
+    /// per-particle estimate carries a noise at the particle scale that grows with the
+    /// exposure of the particle to the other phase, as its colour gradient does, so their
+    /// product overestimates the force; the mean decorrelates them (docs/validation.md, "The
+    /// curvature's noise"). The raw curvatures go to `cfrac`, whose shares (if any) the
+    /// curvature pass has used (the CUDA backend does the same in its buffers).
+    fn curvature_mean(&mut self) {
+        let t0 = Instant::now();
+        self.cfrac.copy_from_slice(&self.kappa);
+        let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
+        let p = &self.p;
+        let (pterm, phase, raw) = (&self.pterm, &self.phase, &self.cfrac);
+        let inv_h = 1.0 / p.h;
+        self.kappa.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, kap)| {
+            if raw[i] == 0.0 {
+                return;
+            }
+            let (mut num, mut den) = (0.0f32, 0.0f32);
+            view.visit(i, |j, _r, r2, _s| {
+                if raw[j] == 0.0 {
+                    return;
+                }
+                let wv = kernel::w(r2, inv_h, p.w_norm) * pterm[j][1].sqrt();
+                let sgn = if phase[j] == phase[i] { 1.0 } else { -1.0 };
+                num += sgn * raw[j] * wv;
+                den += wv;
+            });
+            *kap = if den > 0.0 { num / den } else { raw[i] };
         });
         self.counters.surface_tension += t0.elapsed();
     }

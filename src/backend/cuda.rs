@@ -476,8 +476,11 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
     }
     if p.st_coef > 0.0 {
         words += n * (d + 1); // colour gradient, curvature
-        if p.st_at_interface != 0 {
-            words += n + crate::physics::kernel::DEPTH_TABLE_LEN as u64; // kernel shares, depth table
+        if p.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0 {
+            words += n; // kernel shares / raw curvatures
+        }
+        if p.st_curvature & Params::CURV_INTERFACE != 0 {
+            words += crate::physics::kernel::DEPTH_TABLE_LEN as u64; // depth table
         }
     }
     if p.pos_carry != 0 {
@@ -555,7 +558,9 @@ fn alloc_buffers(
     per_particle: usize,
 ) -> Result<Buffers> {
     let ncells = params.ncell_total as usize + 1;
-    let interface = params.st_coef > 0.0 && params.st_at_interface != 0;
+    let st = params.st_coef > 0.0;
+    let interface = st && params.st_curvature & Params::CURV_INTERFACE != 0;
+    let shares = st && params.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0;
     let a = |len: usize, what: &str| alloc::<f32>(stream, len, free0, per_particle, what);
     let au = |len: usize, what: &str| alloc::<u32>(stream, len, free0, per_particle, what);
     let three = |what: &str| -> Result<[CudaSlice<f32>; 3]> {
@@ -573,7 +578,7 @@ fn alloc_buffers(
         phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
         gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
         kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
-        cfrac: if interface { Some(a(n, "kernel shares of the other phase")?) } else { None },
+        cfrac: if shares { Some(a(n, "kernel shares of the other phase / raw curvatures")?) } else { None },
         depth: if interface {
             let table = crate::physics::kernel::plane_depth_table(dim, crate::physics::kernel::DEPTH_TABLE_LEN);
             Some(stream.clone_htod(&table).map_err(|e| drv(e, "uploading the depth table"))?)
@@ -969,7 +974,12 @@ impl Cuda {
         mark(&mut events)?;
         // 4b. surface tension: colour gradient, then curvature (only when the scene has it)
         if self.bufs.kappa.is_some() {
-            for stage in ["colour_gradient", "curvature"] {
+            let stages: &[&str] = if self.p.st_curvature & Params::CURV_MEAN != 0 {
+                &["colour_gradient", "curvature", "curvature_mean"]
+            } else {
+                &["colour_gradient", "curvature"]
+            };
+            for &stage in stages {
                 let f = self.f(&fname(stage, d));
                 let mut l = s.launch_builder(f);
                 l.arg(&self.p);
@@ -982,8 +992,9 @@ impl Cuda {
                 }
                 l.arg(&pr.kappa).arg(&pr.cfrac).arg(&pr.depth).arg(&tpp);
                 // SAFETY: surface tension implies two phases, so phase, gradc and kappa are
-                // allocated n-element buffers; cfrac (n) and depth (DEPTH_TABLE_LEN) are
-                // allocated or both null; matches ST_ARGS in kernels/sph.cu.
+                // allocated n-element buffers; cfrac (n) is allocated with CURV_INTERFACE or
+                // CURV_MEAN, else null, and depth (DEPTH_TABLE_LEN) with CURV_INTERFACE, else null
+                // (the kernels test the same flags); matches ST_ARGS in kernels/sph.cu.
                 unsafe { l.launch(self.cfg(ggrid, b, 0)) }.map_err(|e| drv(e, stage))?;
             }
         }

@@ -1,0 +1,91 @@
+"""The CSF force's mode-2 stiffness on a slightly elliptical drop at rest (lattice start).
+
+The drop phase fills the lattice points inside r < R (1 + eps cos 2(theta - rot)); to first order
+in eps the capillary force per unit angle on the drop, sigma kappa ds / d theta, has the mode-2
+part 4 eps sigma cos 2(theta - rot) (3 eps from the curvature, eps from the arc). The script
+takes the cos 2(theta - rot) moment of the radial CSF force of the CPU backend's operators
+(float64 re-implementation, static_csf.py / csf_decompose.py), antisymmetrised in eps, over
+`rot` (the staircase differs with the ellipse's angle to the lattice), and prints its ratio to
+4 eps sigma (1 = right), with the curvature exact (the colour gradient alone), carried to the
+interface ("interface"), with the tangential normalisation ("tangent") and their kernel means
+("interface_mean", "tangent_mean"), and the mean force's ratio to sigma per unit angle (the
+Laplace pressure's). CSV on stdout.
+Usage: PYTHONPATH=/tmp/pylib python3 csf_ellipse.py [EPS [NROT [RES ...]]]
+"""
+import sys
+import numpy as np
+from static_csf import kernels, pairs
+from csf_decompose import depth_of
+
+
+def moments(res, eps, rot, R0=0.1875, hdr=2.0, rhog=0.001, eps_fac=0.01):
+    dr = 1.0 / res
+    h = hdr * dr
+    g = (np.arange(res) + 0.5) * dr
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    x = np.c_[X.ravel(), Y.ravel()]
+    th = np.arctan2(x[:, 1] - 0.5, x[:, 0] - 0.5)
+    rr = np.hypot(x[:, 0] - 0.5, x[:, 1] - 0.5)
+    ph = (rr < R0 * (1 + eps * np.cos(2 * (th - rot)))).astype(int)
+    W, F = kernels(h)
+    i, j, r = pairs(x, h)
+    d = np.linalg.norm(r, axis=1)
+    N = len(x)
+    sig = np.bincount(i, W(d), N)
+    rho = np.where(ph == 1, 1.0, rhog) / sig.max() * sig
+    V = 1 / sig
+    f = F(d)
+    other = ph[i] != ph[j]
+    w = (V[i] ** 2 + V[j] ** 2) * np.where(other, rho[i] / (rho[i] + rho[j]), 0.0) * f
+    gc = np.c_[np.bincount(i, w * r[:, 0], N), np.bincount(i, w * r[:, 1], N)] * sig[:, None]
+    wg = (V[i] ** 2 + V[j] ** 2) * np.where(other, 0.5, 0.0) * f
+    gn = np.c_[np.bincount(i, wg * r[:, 0], N), np.bincount(i, wg * r[:, 1], N)] * sig[:, None]
+    mag = np.linalg.norm(gn, axis=1)
+    rel = mag > eps_fac / h
+    n = np.zeros_like(gn)
+    n[rel] = gn[rel] / mag[rel, None]
+    ok = rel[i] & rel[j]
+    phi = np.where(other, -1.0, 1.0)
+    dot = ((n[i] - phi[:, None] * n[j]) * r).sum(1)
+    num = np.bincount(i, np.where(ok, dot * f * V[j], 0), N)
+    den = np.bincount(i, np.where(ok, d * d * f * V[j], 0), N)
+    kap = np.where(rel & (den != 0), 2 * num / np.where(den == 0, 1, den), 0)
+    rn = (r * n[i]).sum(1)
+    dent = np.bincount(i, np.where(ok, (d * d - rn * rn) * f * V[j], 0), N)
+    kap_t = np.where(rel & (dent != 0), num / np.where(dent == 0, 1, dent), 0)
+    wv = W(d) * V[j]
+    share = np.bincount(i, np.where(other, wv, 0), N) / np.bincount(i, wv, N)
+    q = 1 + h * depth_of(share) * kap
+    kap_i = np.where((kap != 0) & (q > 0.25), kap / np.where(q > 0.25, q, 1), kap)
+    has = kap_i != 0
+    sg = np.where(other, -1.0, 1.0)
+
+    def mean(k):
+        return np.where(has, np.bincount(i, wv * has[j] * sg * k[j], N) / np.maximum(np.bincount(i, wv * has[j], N), 1e-300), 0)
+
+    kap_m, kap_tm = mean(kap_i), mean(kap_t)
+    kap_x = np.where(has, (1 + 3 * eps * np.cos(2 * (th - rot))) / R0, 0)
+    drop = ph == 1
+    gr = (V[:, None] * gc * np.c_[np.cos(th), np.sin(th)]).sum(1)
+    c2 = np.cos(2 * (th - rot))
+    out = {}
+    for name, k in [("exact", kap_x), ("interface", kap_i), ("interface_mean", kap_m), ("tangent", kap_t), ("tangent_mean", kap_tm)]:
+        fr = (k * gr)[drop]
+        out[name] = (fr.sum() / (2 * np.pi), (fr * c2[drop]).sum() / np.pi)
+    return out
+
+
+if __name__ == "__main__":
+    eps = float(sys.argv[1]) if len(sys.argv) > 1 else 0.05
+    nrot = int(sys.argv[2]) if len(sys.argv) > 2 else 8
+    ress = [int(a) for a in sys.argv[3:]] or [60, 120, 240, 320]
+    print("resolution,eps,rotations,variant,stiffness_mean,stiffness_std,mean_force")
+    for res in ress:
+        rows = {}
+        for rot in (np.arange(nrot) + 0.5) * (np.pi / 4) / nrot:
+            p, m = moments(res, eps, rot), moments(res, -eps, rot)
+            for name in p:
+                rows.setdefault(name, []).append(((p[name][1] - m[name][1]) / 2 / (4 * eps), (p[name][0] + m[name][0]) / 2))
+        for name, v in rows.items():
+            v = np.array(v)
+            print(f"{res},{eps},{nrot},{name},{v[:, 0].mean():.4f},{v[:, 0].std():.4f},{v[:, 1].mean():.4f}", flush=True)
