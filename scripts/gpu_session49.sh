@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Session 33 device script (BUDGET s). The curvature's kernel mean
 # (`surface_tension.curvature = "interface_mean"`, steps mean-*) and with the tangential
-# normalisation (`"tangent_mean"`, steps tm-*) on the issue's droplet, 3 periods, sigma 1,
+# normalisation (`"tangent_mean"`, steps tm-*; `"tangent"` alone, steps t-*) on the issue's droplet, 3 periods, sigma 1,
 # Laplace start, compensated drift:
 #  1. the parity tests (tests/parity.rs: the new option against "interface", one step);
 #  2. the ladder 120 / 160 / 240 / 320 / 100 across (session 32's "interface" ladder on an H200
@@ -48,6 +48,13 @@ for st in ${STEPS:-parity mean-120 mean-160 mean-240 mean-320 mean-100 mean-120-
     tm-240) drop tm-240 50 tangent_mean 240 --sigma 1 ;;
     tm-320) drop tm-320 90 tangent_mean 320 --sigma 1 ;;
     tm-120-sweep) drop tm-120-sweep 50 tangent_mean 120 ;;
+    t-100) drop t-100 12 tangent 100 --sigma 1 ;;
+    t-120) drop t-120 15 tangent 120 --sigma 1 ;;
+    t-160) drop t-160 25 tangent 160 --sigma 1 ;;
+    t-200) drop t-200 35 tangent 200 --sigma 1 ;;
+    t-240) drop t-240 50 tangent 240 --sigma 1 ;;
+    t-320) drop t-320 90 tangent 320 --sigma 1 ;;
+    t-120-sweep) drop t-120-sweep 50 tangent 120 ;;
     tests)
       if [ "$(left)" -ge 70 ]; then
         timeout $(( $(left) - 5 )) .gpu/droplet --test-threads 2 --nocapture > /tmp/test-droplet.txt 2>&1
