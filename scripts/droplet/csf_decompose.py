@@ -40,17 +40,17 @@ def depth_of(f):
     return np.interp(f, _F[::-1], _D[::-1])
 
 
-def run(res, eps_fac=0.01, rhog=0.001):
-    x, ph, h, dr = setup(res)
+def operators(x, ph, h, eps_fac=0.01, rhog=0.001):
+    """The CPU backend's surface-tension operators on particles `x` of phases `ph` (1 = drop):
+    pairs, volumes, the density-weighted colour gradient gc (the force's), the curvature at the
+    particles (Adami's normalisation, kap; the tangential one, kap_t), carried to the interface
+    (kap_i), and `mean(k)`, a curvature's kernel mean (Cpu::curvature_mean), in float64."""
     W, F = kernels(h)
     i, j, r = pairs(x, h)
     d = np.linalg.norm(r, axis=1)
     N = len(x)
     sig = np.bincount(i, W(d), N)
-    s0 = sig.max()
-    rho0 = np.where(ph == 1, 1.0, rhog)
-    m = rho0 / s0
-    rho = m * sig
+    rho = np.where(ph == 1, 1.0, rhog) / sig.max() * sig
     V = 1 / sig
     f = F(d)
     other = ph[i] != ph[j]
@@ -70,17 +70,30 @@ def run(res, eps_fac=0.01, rhog=0.001):
     num = np.bincount(i, np.where(ok, dot * fv, 0), N)
     den = np.bincount(i, np.where(ok, d * d * fv, 0), N)
     kap = np.where(rel & (den != 0), 2 * num / np.where(den == 0, 1, den), 0)
+    rn = (r * n[i]).sum(1)
+    dent = np.bincount(i, np.where(ok, (d * d - rn * rn) * fv, 0), N)
+    kap_t = np.where(rel & (dent != 0), num / np.where(dent == 0, 1, dent), 0)
     wv = W(d) * V[j]
     share = np.bincount(i, np.where(other, wv, 0), N) / np.bincount(i, wv, N)
     dep = h * depth_of(share)
     q = 1 + dep * kap
     kap_i = np.where((kap != 0) & (q > 0.25), kap / np.where(q > 0.25, q, 1), kap)
-    # "interface_mean": the kernel mean over the particles with a curvature, the other side's
-    # with its sign turned (Cpu::curvature_mean)
-    sgn = np.where(ph == 1, 1.0, -1.0)
-    has = kap_i != 0
-    wm = wv * has[j] * np.where(other, -1.0, 1.0)
-    kap_m = np.where(has, np.bincount(i, wm * kap_i[j], N) / np.maximum(np.bincount(i, wv * has[j], N), 1e-300), 0)
+
+    def mean(k):
+        # the kernel mean over the particles with a curvature, the other side's with its sign
+        # turned (Cpu::curvature_mean)
+        has = k != 0
+        wm = wv * has[j] * phi
+        return np.where(has, np.bincount(i, wm * k[j], N) / np.maximum(np.bincount(i, wv * has[j], N), 1e-300), 0)
+
+    return dict(V=V, gc=gc, rel=rel, kap=kap, kap_t=kap_t, kap_i=kap_i, share=share, dep=dep, mean=mean)
+
+
+def run(res, eps_fac=0.01, rhog=0.001):
+    x, ph, h, dr = setup(res)
+    o = operators(x, ph, h, eps_fac, rhog)
+    V, gc, rel, kap, kap_i = o["V"], o["gc"], o["rel"], o["kap"], o["kap_i"]
+    kap_m = o["mean"](kap_i)
     R = dr * np.sqrt((ph == 1).sum() / np.pi)
     up = (x[:, 1] > 0.5) & (ph == 1)
     gy = (V * gc[:, 1])[up]
@@ -95,7 +108,7 @@ def run(res, eps_fac=0.01, rhog=0.001):
     Ki_all = R * (kap_i[band] * gm).sum() / gm.sum()
     perim = gm.sum() / (2 * np.pi * R)
     print(f"{res},{R/0.1875:.5f},{G:.4f},{Kp:.4f},{Ki:.4f},{Km:.4f},{G*Kp:.4f},{G*Ki:.4f},{G*Km:.4f},{perim:.4f},{Kp_all:.4f},{Ki_all:.4f}")
-    return dict(x=x, ph=ph, kap=kap, kap_i=kap_i, kap_m=kap_m, gc=gc, rel=rel, V=V, R=R, share=share, dep=dep)
+    return dict(x=x, ph=ph, kap=kap, kap_i=kap_i, kap_m=kap_m, gc=gc, rel=rel, V=V, R=R, share=o["share"], dep=o["dep"])
 
 
 if __name__ == "__main__":

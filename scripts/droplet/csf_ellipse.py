@@ -14,8 +14,7 @@ Usage: PYTHONPATH=/tmp/pylib python3 csf_ellipse.py [EPS [NROT [RES ...]]]
 """
 import sys
 import numpy as np
-from static_csf import kernels, pairs
-from csf_decompose import depth_of
+from csf_decompose import operators
 
 
 def moments(res, eps, rot, R0=0.1875, hdr=2.0, rhog=0.001, eps_fac=0.01):
@@ -27,43 +26,10 @@ def moments(res, eps, rot, R0=0.1875, hdr=2.0, rhog=0.001, eps_fac=0.01):
     th = np.arctan2(x[:, 1] - 0.5, x[:, 0] - 0.5)
     rr = np.hypot(x[:, 0] - 0.5, x[:, 1] - 0.5)
     ph = (rr < R0 * (1 + eps * np.cos(2 * (th - rot)))).astype(int)
-    W, F = kernels(h)
-    i, j, r = pairs(x, h)
-    d = np.linalg.norm(r, axis=1)
-    N = len(x)
-    sig = np.bincount(i, W(d), N)
-    rho = np.where(ph == 1, 1.0, rhog) / sig.max() * sig
-    V = 1 / sig
-    f = F(d)
-    other = ph[i] != ph[j]
-    w = (V[i] ** 2 + V[j] ** 2) * np.where(other, rho[i] / (rho[i] + rho[j]), 0.0) * f
-    gc = np.c_[np.bincount(i, w * r[:, 0], N), np.bincount(i, w * r[:, 1], N)] * sig[:, None]
-    wg = (V[i] ** 2 + V[j] ** 2) * np.where(other, 0.5, 0.0) * f
-    gn = np.c_[np.bincount(i, wg * r[:, 0], N), np.bincount(i, wg * r[:, 1], N)] * sig[:, None]
-    mag = np.linalg.norm(gn, axis=1)
-    rel = mag > eps_fac / h
-    n = np.zeros_like(gn)
-    n[rel] = gn[rel] / mag[rel, None]
-    ok = rel[i] & rel[j]
-    phi = np.where(other, -1.0, 1.0)
-    dot = ((n[i] - phi[:, None] * n[j]) * r).sum(1)
-    num = np.bincount(i, np.where(ok, dot * f * V[j], 0), N)
-    den = np.bincount(i, np.where(ok, d * d * f * V[j], 0), N)
-    kap = np.where(rel & (den != 0), 2 * num / np.where(den == 0, 1, den), 0)
-    rn = (r * n[i]).sum(1)
-    dent = np.bincount(i, np.where(ok, (d * d - rn * rn) * f * V[j], 0), N)
-    kap_t = np.where(rel & (dent != 0), num / np.where(dent == 0, 1, dent), 0)
-    wv = W(d) * V[j]
-    share = np.bincount(i, np.where(other, wv, 0), N) / np.bincount(i, wv, N)
-    q = 1 + h * depth_of(share) * kap
-    kap_i = np.where((kap != 0) & (q > 0.25), kap / np.where(q > 0.25, q, 1), kap)
+    o = operators(x, ph, h, eps_fac, rhog)
+    V, gc, kap_i, kap_t = o["V"], o["gc"], o["kap_i"], o["kap_t"]
     has = kap_i != 0
-    sg = np.where(other, -1.0, 1.0)
-
-    def mean(k):
-        return np.where(has, np.bincount(i, wv * has[j] * sg * k[j], N) / np.maximum(np.bincount(i, wv * has[j], N), 1e-300), 0)
-
-    kap_m, kap_tm = mean(kap_i), mean(kap_t)
+    kap_m, kap_tm = o["mean"](kap_i), o["mean"](kap_t)
     kap_x = np.where(has, (1 + 3 * eps * np.cos(2 * (th - rot))) / R0, 0)
     drop = ph == 1
     gr = (V[:, None] * gc * np.c_[np.cos(th), np.sin(th)]).sum(1)
