@@ -11,13 +11,15 @@
 //! backends.
 //! - The validation's verdict since session 29: the period of the linear drop of the same start
 //!   (`linear_drop::fit_drop`, viscosity and time scale fitted) that reproduces the history.
-//!   Measured +7.5% on the CPU with the case as it is since session 31 (the drop started at its
-//!   Laplace pressure, the curvature carried to the interface), against the built drop's mode
-//!   (session 32; +5.3% against the nominal drop's). Against the nominal drop and with the curvature at the
-//!   particles it was -7.7% (Laplace start), -5.4% from rest density with the compensated drift
-//!   and -6.0% with the plain float32 drift.
-//! - The damped-sine fit about a constant offset, measured +10.5% on the CPU (+8.3% against the
-//!   nominal drop; there -4.9% with the curvature at the particles, +6.5% from rest density). It fails the Laplacian viscous term
+//!   Measured -1.9% on the CPU with the case as it is since session 33 (the drop started at its
+//!   Laplace pressure, the tangentially normalised curvature), against the built drop's mode;
+//!   +7.5% with the curvature carried to the interface (sessions 31-32; +5.3% against the
+//!   nominal drop's). Against the nominal drop and with the curvature at the particles it was
+//!   -7.7% (Laplace start), -5.4% from rest density with the compensated drift and -6.0% with
+//!   the plain float32 drift.
+//! - The damped-sine fit about a constant offset, measured -3.8% on the CPU (+10.5% with the
+//!   curvature carried to the interface, +8.3% against the nominal drop; there -4.9% with the
+//!   curvature at the particles, +6.5% from rest density). It fails the Laplacian viscous term
 //!   (-15.5% at this size, plain drift).
 //!
 //! The test also asserts what the issue asks after the run: no gas particle inside the drop, no
@@ -51,17 +53,15 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.drop_particles_outside
     );
     assert!(
-        (r.rel_error_viscous - 0.105).abs() <= 0.03,
-        "period error against the viscous mode {:+.4}, measured +0.105",
+        (r.rel_error_viscous - -0.038).abs() <= 0.03,
+        "period error against the viscous mode {:+.4}, measured -0.038",
         r.rel_error_viscous
     );
-    // its decay rate: 0.94 of the built drop's viscous mode's from the Laplace start (0.57 from rest density,
-    // whose compression wave the fit read as a slower decay)
+    // its decay rate: 0.99 of the built drop's viscous mode's from the Laplace start (0.94 with the
+    // curvature carried to the interface; 0.57 from rest density, whose compression wave the fit
+    // read as a slower decay)
     let decay = r.decay_rate / r.decay_rate_viscous;
-    assert!(
-        (0.8..1.2).contains(&decay),
-        "decay rate {decay:.3} of the viscous mode's, measured 0.943 (0.968 against the nominal drop)"
-    );
+    assert!((0.8..1.2).contains(&decay), "decay rate {decay:.3} of the viscous mode's, measured 0.986");
     // the relaxing-offset fit, reported beside: it contains the constant model, so it fits at
     // least as well (a check of its search, not of the physics)
     eprintln!(
@@ -71,9 +71,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
     assert!(r.rel_error_viscous_relaxing.is_finite() && r.window_spread_relaxing.is_finite());
     assert!(r.fit_rms_relaxing <= r.fit_rms, "relaxing rms {} above the constant's {}", r.fit_rms_relaxing, r.fit_rms);
     // the validation's verdict since session 29: the period of the linear drop (same start,
-    // fitted viscosity and time scale) that best reproduces the history. Measured +7.5% on the
+    // fitted viscosity and time scale) that best reproduces the history. Measured -1.9% on the
     // CPU at this size (`sphgpu validate droplet --resolution 40 --periods 2.5 --sigma 1`),
-    // spread 0.44% over the fit starts, s 1.069, m 1.05; the band is the same +-3 points (the CUDA backend's damped-sine
+    // spread 0.32% over the fit starts, s 0.989, m 0.92; the band is the same +-3 points (the CUDA backend's damped-sine
     // figure sat 1.2 points from the CPU's at this size), and the spread, the amplitude and the
     // distance from linear theory must stay those of a run that follows it
     eprintln!(
@@ -86,14 +86,18 @@ per_backend!(lamb_period_at_40x40, |opts| {
         r.history_error
     );
     assert!(
-        (r.rel_error_linear - 0.075).abs() <= 0.03,
-        "period error of the fitted linear drop {:+.4}, measured +0.075",
+        (r.rel_error_linear - -0.019).abs() <= 0.03,
+        "period error of the fitted linear drop {:+.4}, measured -0.019",
         r.rel_error_linear
     );
     assert!(r.window_spread_linear < 0.03, "spread {:.4} over the fit starts", r.window_spread_linear);
-    // A measured 1.100 (1.130 against the nominal drop; the verdict's own range is 0.5-2)
-    assert!((0.85..1.35).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
-    assert!(r.history_error < 0.20, "rms(D - D_lin) {:.3} of the peak, measured 0.124", r.history_error);
+    // A measured 0.857 (1.100 with the curvature carried to the interface; the verdict's own range is 0.5-2)
+    assert!((0.7..1.2).contains(&r.amplitude_linear), "amplitude {:.3} of the fitted drop's", r.amplitude_linear);
+    assert!(
+        r.history_error < 0.12,
+        "rms(D - D_lin) {:.3} of the peak, measured 0.074 (0.124 with \"interface\")",
+        r.history_error
+    );
     assert_eq!(r.gas_inside_drop, 0);
     assert_eq!(r.drop_particles_outside, 0);
     assert_eq!(r.particles, 1600);
@@ -103,9 +107,9 @@ per_backend!(lamb_period_at_40x40, |opts| {
 
 /// "Model no more than a scene needs": a single-phase scene allocates no phase, colour-gradient,
 /// curvature or position-remainder arrays; the droplet adds exactly those (2 phase buffers +
-/// curvature + 2 gradient components + the other phase's kernel share (the curvature at the
-/// interface) + 2 x 2 components of the compensated drift's remainders, the state and the sort's
-/// copy = 10 words = 40 bytes per particle in 2D), and the interface's depth table.
+/// curvature + 2 gradient components + 2 x 2 components of the compensated drift's remainders,
+/// the state and the sort's copy = 9 words = 36 bytes per particle in 2D); the curvature carried
+/// to the interface would add the other phase's kernel share (1 word) and its depth table.
 #[test]
 fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let opts = common::backend(BackendChoice::Cpu).unwrap();
@@ -115,7 +119,7 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     let b = sphgpu::solver::build(&drop, &opts).unwrap().memory_bytes();
     assert_eq!(
         b - a,
-        (40 * 1600 + 4 * sphgpu::physics::kernel::DEPTH_TABLE_LEN) as u64,
+        (36 * 1600) as u64,
         "extra bytes of the droplet over the cavity at N = 1600: {}",
         b as i64 - a as i64
     );

@@ -261,6 +261,14 @@ fn cpu_and_cuda_agree_on_the_droplet_with_the_mean_interface_curvature() {
     option_parity("interface_mean", "interface");
 }
 
+/// `surface_tension.curvature = "tangent"` (the divergence normalised by the moment across the
+/// normal; the droplet case's form) against "particle" (it moves the CPU's velocities by 3.4e-4
+/// rel L2 after one step).
+#[test]
+fn cpu_and_cuda_agree_on_the_droplet_with_the_tangential_curvature() {
+    option_parity("tangent", "particle");
+}
+
 /// `surface_tension.curvature = "tangent_mean"` (the tangential normalisation and the kernel
 /// mean) against "particle" (it moves the CPU's velocities by 1.1e-3 rel L2 after one step).
 #[test]
