@@ -292,9 +292,10 @@ pub struct Cpu<const D: usize> {
     /// Colour gradient grad c and curvature div n (surface tension only; else empty).
     gradc: Vec<[f32; D]>,
     kappa: Vec<f32>,
-    /// `surface_tension.curvature = "interface"`: the other phase's share of each particle's
-    /// kernel, and the table that turns it into the distance to the interface (else empty);
-    /// with the kernel mean (`"*_mean"`) cfrac holds the raw curvatures once the shares are used.
+    /// With [`Params::CURV_INTERFACE`] or [`Params::CURV_MEAN`] (else empty): the other phase's
+    /// share of each particle's kernel (CURV_INTERFACE), then with CURV_MEAN the raw curvatures
+    /// once the shares are used; the table that turns a share into the distance to the
+    /// interface only with CURV_INTERFACE (else empty).
     cfrac: Vec<f32>,
     depth_table: Vec<f32>,
     /// `density = "continuity"`: d sigma/dt of the last force pass and the one being summed
@@ -450,7 +451,9 @@ impl<const D: usize> Cpu<D> {
         if self.p.st_coef > 0.0 {
             self.gradc.resize(n, [0.0; D]);
             self.kappa.resize(n, 0.0);
-            if !self.cfrac.is_empty() {
+            // by the scene's flags, not by emptiness: a backend holding no particle (an MPI
+            // rank's slab) has an empty cfrac that must grow again
+            if self.p.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0 {
                 self.cfrac.resize(n, 0.0);
             }
         }
@@ -1343,6 +1346,29 @@ impl<const D: usize> Backend for Cpu<D> {
 
 #[cfg(test)]
 mod tests {
+    /// A backend that held no particle (an MPI rank's empty slab) must size its per-particle
+    /// surface-tension buffers again when particles come back: the kernel shares / raw
+    /// curvatures with the curvature carried to the interface or averaged, none with "tangent".
+    #[test]
+    fn surface_tension_buffers_grow_back_after_an_empty_slab() {
+        for (form, with_cfrac) in
+            [("interface", true), ("interface_mean", true), ("tangent_mean", true), ("tangent", false)]
+        {
+            let scene = crate::validate::droplet::scene(1.0, 20, 0.1)
+                .unwrap()
+                .with_overrides(&[format!("surface_tension.curvature=\"{form}\"")])
+                .unwrap();
+            let set = crate::setup::particles(&scene).unwrap();
+            let p = crate::setup::params(&scene, set.len()).unwrap();
+            let mut be = super::Cpu::<2>::new(&p, &set, crate::solver::stepping(&scene)).unwrap();
+            let n = set.len();
+            be.resize(0);
+            be.resize(n);
+            assert_eq!(be.kappa.len(), n, "{form}: curvature");
+            assert_eq!(be.cfrac.len(), if with_cfrac { n } else { 0 }, "{form}: kernel shares / raw curvatures");
+        }
+    }
+
     #[test]
     fn floor_i32_is_floor_then_cast_for_every_kind_of_value() {
         let mut xs =

@@ -341,8 +341,10 @@ struct Buffers {
     /// Colour gradient and curvature (surface tension only).
     gradc: Option<[CudaSlice<f32>; 3]>,
     kappa: Option<CudaSlice<f32>>,
-    /// `surface_tension.curvature = "interface"`: the other phase's kernel share per particle, and
-    /// the distance-from-interface table (physics::kernel::plane_depth_table).
+    /// With `Params::CURV_INTERFACE` or `CURV_MEAN`: the other phase's kernel share per particle
+    /// (CURV_INTERFACE), then with CURV_MEAN the raw curvatures once the shares are used; the
+    /// distance-from-interface table (physics::kernel::plane_depth_table) only with
+    /// CURV_INTERFACE.
     cfrac: Option<CudaSlice<f32>>,
     depth: Option<CudaSlice<f32>>,
     /// Particle-shifting displacement (shifting only).
