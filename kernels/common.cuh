@@ -5,6 +5,11 @@
 #define MAX_PHASES 4
 #define SPH_FULL_MASK 0xffffffffu
 
+// Params::st_curvature flags (src/params.rs Params::CURV_*; tests/params_layout.rs checks them)
+#define CURV_INTERFACE 1u  // curvature carried to the interface (kernel shares, depth table)
+#define CURV_MEAN 2u       // curvature replaced by its kernel mean (raw curvatures in cfrac)
+#define CURV_TANGENT 4u    // divergence normalised by the moment across the normal
+
 struct Params {
     unsigned dim, n, ncell[3], ncell_total, walls, nphase;
     float h, support;

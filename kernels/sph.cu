@@ -74,7 +74,7 @@ __device__ void colour_gradient(const Params& P, const float* const* x, const un
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float acc[D] = {};
     float si = 0.0f, oth = 0.0f, tot = 0.0f;
-    const bool share = (P.st_curvature & 1u) != 0u;  // CURV_INTERFACE: cfrac and depth allocated
+    const bool share = (P.st_curvature & CURV_INTERFACE) != 0u;  // cfrac and depth allocated
     if (i < P.n) {
         float xi[D];
 #pragma unroll
@@ -123,7 +123,7 @@ __device__ __forceinline__ bool unit_normal(const float* g, float eps2, float* n
 }
 
 // Curvature as the reproducing divergence of the normal (Adami 2010 eq. 20), reliable pairs only;
-// with CURV_TANGENT (4) normalised by the second moment across the normal, (D - 1) num / sum (r^2 -
+// with CURV_TANGENT normalised by the second moment across the normal, (D - 1) num / sum (r^2 -
 // (r . n_i)^2) F V (the CPU backend's Cpu::curvature explains why).
 template <int D>
 __device__ void curvature(const Params& P, const float* const* x, const unsigned* __restrict__ cell_start,
@@ -134,7 +134,7 @@ __device__ void curvature(const Params& P, const float* const* x, const unsigned
     unsigned i = g / tpp, lane = g & (tpp - 1);
     float num = 0.0f, den = 0.0f;
     bool reliable = false;
-    const bool tangent = (P.st_curvature & 4u) != 0u;
+    const bool tangent = (P.st_curvature & CURV_TANGENT) != 0u;
     if (i < P.n) {
         float xi[D], gi[D], ni[D];
 #pragma unroll
@@ -177,23 +177,23 @@ __device__ void curvature(const Params& P, const float* const* x, const unsigned
     if (i < P.n && lane == 0) {
         float dfac = tangent ? (float)D - 1.0f : (float)D;
         float k = (reliable && den != 0.0f) ? dfac * num / den : 0.0f;
-        if ((P.st_curvature & 1u) && k != 0.0f) {
+        if ((P.st_curvature & CURV_INTERFACE) && k != 0.0f) {
             // the curvature of the interface, not of the level set through the particle:
             // kappa / (1 + d kappa / (D - 1)), d the distance into the particle's own phase
             float d = P.h * depth_of(depth, cfrac[i]);
             float q = 1.0f + d * k / ((float)D - 1.0f);
             if (q > 0.25f) k /= q;
         }
-        // CURV_MEAN (2): the raw curvature goes to cfrac (its share, if any, was read above, by
-        // this particle only), and curvature_mean writes the kernel mean to kappa
-        if (P.st_curvature & 2u)
+        // CURV_MEAN: the raw curvature goes to cfrac (its share, if any, was read above, by this
+        // particle only), and curvature_mean writes the kernel mean to kappa
+        if (P.st_curvature & CURV_MEAN)
             cfrac[i] = k;
         else
             kappa[i] = k;
     }
 }
 
-// CURV_MEAN (2): kappa_i = sum_j s_ij kappa_j V_j W_ij / sum_j V_j W_ij over the particles with
+// CURV_MEAN: kappa_i = sum_j s_ij kappa_j V_j W_ij / sum_j V_j W_ij over the particles with
 // a curvature (i itself included; s_ij = -1 across the interface), from the raw curvatures the
 // curvature pass left in cfrac (the CPU backend's Cpu::curvature_mean).
 template <int D>

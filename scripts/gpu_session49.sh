@@ -26,6 +26,9 @@ drop() { # TAG NEED CURVATURE RESOLUTION ARGS...
   mkdir -p "$R/h-$tag"; cp /tmp/d/droplet_history_sigma*.csv "$R/h-$tag/" 2>/dev/null
   pack
 }
+# the curvature form of a step's prefix, and the seconds a rung needs (its H200 wall time and a margin)
+curv() { case $1 in mean) echo interface_mean ;; tm) echo tangent_mean ;; t) echo tangent ;; if) echo interface ;; esac; }
+need() { case $1 in 100) echo 12 ;; 120) echo 15 ;; 160) echo 25 ;; 200) echo 35 ;; 240) echo 50 ;; *) echo 90 ;; esac; }
 for st in ${STEPS:-parity mean-120 mean-160 mean-240 mean-320 mean-100 mean-120-sweep mean-200 tests}; do
   case $st in
     parity)
@@ -33,28 +36,11 @@ for st in ${STEPS:-parity mean-120 mean-160 mean-240 mean-320 mean-100 mean-120-
       say "parity (droplet) rc $?: $(grep -E '^test result' /tmp/test-parity.txt | tail -1)"
       grep -E "parity after|FAILED|panicked" /tmp/test-parity.txt | cut -c1-400 | head -12 | tee -a "$L"
       cp /tmp/test-parity.txt "$R/"; pack ;;
-    mean-100) drop mean-100 12 interface_mean 100 --sigma 1 ;;
-    mean-120) drop mean-120 15 interface_mean 120 --sigma 1 ;;
-    mean-160) drop mean-160 25 interface_mean 160 --sigma 1 ;;
-    mean-200) drop mean-200 35 interface_mean 200 --sigma 1 ;;
-    mean-240) drop mean-240 50 interface_mean 240 --sigma 1 ;;
-    mean-320) drop mean-320 90 interface_mean 320 --sigma 1 ;;
-    mean-120-sweep) drop mean-120-sweep 50 interface_mean 120 ;;
-    if-200) drop if-200 35 interface 200 --sigma 1 ;;
-    tm-100) drop tm-100 12 tangent_mean 100 --sigma 1 ;;
-    tm-120) drop tm-120 15 tangent_mean 120 --sigma 1 ;;
-    tm-160) drop tm-160 25 tangent_mean 160 --sigma 1 ;;
-    tm-200) drop tm-200 35 tangent_mean 200 --sigma 1 ;;
-    tm-240) drop tm-240 50 tangent_mean 240 --sigma 1 ;;
-    tm-320) drop tm-320 90 tangent_mean 320 --sigma 1 ;;
-    tm-120-sweep) drop tm-120-sweep 50 tangent_mean 120 ;;
-    t-100) drop t-100 12 tangent 100 --sigma 1 ;;
-    t-120) drop t-120 15 tangent 120 --sigma 1 ;;
-    t-160) drop t-160 25 tangent 160 --sigma 1 ;;
-    t-200) drop t-200 35 tangent 200 --sigma 1 ;;
-    t-240) drop t-240 50 tangent 240 --sigma 1 ;;
-    t-320) drop t-320 90 tangent 320 --sigma 1 ;;
-    t-120-sweep) drop t-120-sweep 50 tangent 120 ;;
+    # FORM-N (one rung, sigma 1) and FORM-120-sweep (the five sigmas), FORM one of mean, tm, t, if
+    mean-*|tm-*|t-*|if-*)
+      form=$(curv "${st%%-*}"); rest=${st#*-}
+      if [ "$rest" = 120-sweep ]; then drop "$st" 50 "$form" 120
+      else drop "$st" "$(need "$rest")" "$form" "$rest" --sigma 1; fi ;;
     tests)
       if [ "$(left)" -ge 70 ]; then
         timeout $(( $(left) - 5 )) .gpu/droplet --test-threads 2 --nocapture > /tmp/test-droplet.txt 2>&1

@@ -117,6 +117,19 @@ impl Params {
     /// [`Params::st_curvature`]: the divergence normalised by the tangential second moment.
     pub const CURV_TANGENT: u32 = 4;
 
+    /// Surface tension with a per-particle scratch buffer beside the curvature: the other
+    /// phase's kernel shares ([`Params::CURV_INTERFACE`]), which the kernel mean
+    /// ([`Params::CURV_MEAN`]) then reuses for the raw curvatures.
+    pub fn curvature_scratch(&self) -> bool {
+        self.st_coef > 0.0 && self.st_curvature & (Self::CURV_INTERFACE | Self::CURV_MEAN) != 0
+    }
+
+    /// Surface tension with the curvature carried to the interface, which needs the table that
+    /// turns a kernel share into the distance to the interface.
+    pub fn curvature_depth_table(&self) -> bool {
+        self.st_coef > 0.0 && self.st_curvature & Self::CURV_INTERFACE != 0
+    }
+
     pub fn dim(&self) -> usize {
         self.dim as usize
     }

@@ -229,12 +229,14 @@ pub fn params(scene: &Scene, n: usize) -> Result<Params> {
     // threshold of a reliable interface normal, |grad c| > 0.01 / h (pysph's examples; notes (c))
     p.st_eps = (0.01 / h) as f32;
     p.st_curvature = if scene.surface_tension.coefficient > 0.0 {
+        // every name of scene::CURVATURES (the scene's validation refuses others)
         match scene.surface_tension.curvature.as_str() {
+            "particle" => 0,
             "interface" => Params::CURV_INTERFACE,
             "interface_mean" => Params::CURV_INTERFACE | Params::CURV_MEAN,
             "tangent" => Params::CURV_TANGENT,
             "tangent_mean" => Params::CURV_TANGENT | Params::CURV_MEAN,
-            _ => 0,
+            other => bail!("surface_tension.curvature = \"{other}\": not one of {:?}", crate::scene::CURVATURES),
         }
     } else {
         0

@@ -125,6 +125,28 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
     );
 }
 
+/// The net force (N/m) on the drop particles of the upper half of the droplet at rest (lattice
+/// start, sigma = 1), `res` across, with `surface_tension.curvature = curvature` and the drop
+/// started at the pressure `p_start` (Pa): the CPU backend's first force evaluation.
+fn upper_half_force(res: u32, curvature: &str, p_start: f64) -> f64 {
+    let scene = droplet::scene(1.0, res, 0.1)
+        .unwrap()
+        .with_overrides(&[
+            "initial_velocity.kind=\"rest\"".to_string(),
+            format!("surface_tension.curvature=\"{curvature}\""),
+            format!("phase.1.initial_pressure={p_start}"),
+        ])
+        .unwrap();
+    let p = sphgpu::setup::params(&scene, sphgpu::setup::particles(&scene).unwrap().len()).unwrap();
+    let opts = sphgpu::backend::BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
+    let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
+    let c = be.checkpoint().unwrap();
+    (0..c.id.len())
+        .filter(|&i| c.pos[2 * i + 1] > 0.5 && c.phase[i] == 1)
+        .map(|i| p.mass[1] as f64 * c.acc[2 * i + 1] as f64)
+        .sum()
+}
+
 /// The static CSF force on the upper half at 240 and 320 across (from rest density, sigma = 1,
 /// exact -2 sigma). The per-particle curvature's noise grows, in units of 1/R, with R / h, and
 /// it is correlated with the particle's exposure to the other phase and so with its colour
@@ -136,25 +158,7 @@ fn single_phase_scenes_allocate_no_surface_tension_arrays() {
 /// the means within 3%, the per-particle form above +6%, so that a change of either shows.
 #[test]
 fn static_csf_force_at_high_resolution_with_the_mean_curvature() {
-    let net = |curvature: &str, res: u32| -> f64 {
-        let scene = droplet::scene(1.0, res, 0.1)
-            .unwrap()
-            .with_overrides(&[
-                "initial_velocity.kind=\"rest\"".to_string(),
-                format!("surface_tension.curvature=\"{curvature}\""),
-                "phase.1.initial_pressure=0".to_string(),
-            ])
-            .unwrap();
-        let p = sphgpu::setup::params(&scene, sphgpu::setup::particles(&scene).unwrap().len()).unwrap();
-        let opts = sphgpu::backend::BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
-        let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
-        let c = be.checkpoint().unwrap();
-        let f: f64 = (0..c.id.len())
-            .filter(|&i| c.pos[2 * i + 1] > 0.5 && c.phase[i] == 1)
-            .map(|i| p.mass[1] as f64 * c.acc[2 * i + 1] as f64)
-            .sum();
-        f / -2.0 - 1.0
-    };
+    let net = |curvature: &str, res: u32| upper_half_force(res, curvature, 0.0) / -2.0 - 1.0;
     for res in [240, 320] {
         let (raw, mean, tmean) = (net("interface", res), net("interface_mean", res), net("tangent_mean", res));
         eprintln!(
@@ -177,24 +181,7 @@ fn static_csf_force_at_high_resolution_with_the_mean_curvature() {
 /// with the curvature at the interface (16.6% at the particles); from rest density none of it.
 #[test]
 fn static_csf_force_with_the_curvature_at_the_interface() {
-    let net = |curvature: &str, p_start: f64| -> f64 {
-        let scene = droplet::scene(1.0, 60, 0.1)
-            .unwrap()
-            .with_overrides(&[
-                "initial_velocity.kind=\"rest\"".to_string(),
-                format!("surface_tension.curvature=\"{curvature}\""),
-                format!("phase.1.initial_pressure={p_start}"),
-            ])
-            .unwrap();
-        let p = sphgpu::setup::params(&scene, sphgpu::setup::particles(&scene).unwrap().len()).unwrap();
-        let opts = sphgpu::backend::BackendOptions { choice: BackendChoice::Cpu, ..Default::default() };
-        let mut be = sphgpu::solver::build(&scene, &opts).unwrap();
-        let c = be.checkpoint().unwrap();
-        (0..c.id.len())
-            .filter(|&i| c.pos[2 * i + 1] > 0.5 && c.phase[i] == 1)
-            .map(|i| p.mass[1] as f64 * c.acc[2 * i + 1] as f64)
-            .sum()
-    };
+    let net = |curvature: &str, p_start: f64| upper_half_force(60, curvature, p_start);
     let (at_particle, at_interface) = (net("particle", 0.0) / -2.0 - 1.0, net("interface", 0.0) / -2.0 - 1.0);
     eprintln!(
         "static CSF force on the upper half, relative error: particle {at_particle:+.4}, interface {at_interface:+.4}"

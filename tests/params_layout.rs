@@ -20,6 +20,10 @@ fn cuda_structs_match_rust() {
         format!("static_assert(sizeof(StepState) == {}, \"StepState size\");", size_of::<StepState>()),
         format!("static_assert(sizeof(StepLimits) == {}, \"StepLimits size\");", size_of::<StepLimits>()),
         format!("static_assert(sizeof(DiagOut) == {}, \"DiagOut size\");", size_of::<DiagOut>()),
+        // the curvature flags of Params::st_curvature
+        format!("static_assert(CURV_INTERFACE == {}u, \"CURV_INTERFACE\");", Params::CURV_INTERFACE),
+        format!("static_assert(CURV_MEAN == {}u, \"CURV_MEAN\");", Params::CURV_MEAN),
+        format!("static_assert(CURV_TANGENT == {}u, \"CURV_TANGENT\");", Params::CURV_TANGENT),
     ];
     let src = format!("{COMMON_CUH}\n{}\nextern \"C\" __global__ void probe() {{}}\n", checks.join("\n"));
     let opts = cudarc::nvrtc::CompileOptions {

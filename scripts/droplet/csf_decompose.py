@@ -8,7 +8,8 @@ for the curvature at the particles, carried to the interface (the CPU backend's
 `surface_tension.curvature = "interface"`, with the depth from the kernel share by interpolation
 in beyond_plane) and that curvature's kernel mean ("interface_mean"), with R the radius of the drop as built, dr sqrt(n / pi) (the force itself does not
 depend on R). Rebuilds the CPU backend's operators on the lattice start in float64
-(static_csf.py). Usage: PYTHONPATH=/tmp/pylib python3 csf_decompose.py [RES ...]
+(static_csf.py). Usage: PYTHONPATH=/tmp/pylib python3 csf_decompose.py [RES ...], or
+`csf_decompose.py --bins RES ...` for the curvature by depth (depth -1..0 h: outside the circle).
 """
 import sys
 import numpy as np
@@ -101,17 +102,46 @@ def run(res, eps_fac=0.01, rhog=0.001):
     Kp = R * (kap[up] * gy).sum() / gy.sum()
     Ki = R * (kap_i[up] * gy).sum() / gy.sum()
     Km = R * (kap_m[up] * gy).sum() / gy.sum()
+    # "tangent" and "tangent_mean": the normalisation's own excess is K_particle - K_tangent
+    Kt = R * (o["kap_t"][up] * gy).sum() / gy.sum()
+    Ktm = R * (o["mean"](o["kap_t"])[up] * gy).sum() / gy.sum()
     # the same weights over the whole drop band (all directions), |g|-weighted
     band = (ph == 1) & rel
     gm = V[band] * np.linalg.norm(gc[band], axis=1)
     Kp_all = R * (kap[band] * gm).sum() / gm.sum()
     Ki_all = R * (kap_i[band] * gm).sum() / gm.sum()
     perim = gm.sum() / (2 * np.pi * R)
-    print(f"{res},{R/0.1875:.5f},{G:.4f},{Kp:.4f},{Ki:.4f},{Km:.4f},{G*Kp:.4f},{G*Ki:.4f},{G*Km:.4f},{perim:.4f},{Kp_all:.4f},{Ki_all:.4f}")
+    print(f"{res},{R/0.1875:.5f},{G:.4f},{Kp:.4f},{Ki:.4f},{Km:.4f},{G*Kp:.4f},{G*Ki:.4f},{G*Km:.4f},{perim:.4f},{Kp_all:.4f},{Ki_all:.4f},{Kt:.4f},{Ktm:.4f}")
     return dict(x=x, ph=ph, kap=kap, kap_i=kap_i, kap_m=kap_m, gc=gc, rel=rel, V=V, R=R, share=o["share"], dep=o["dep"])
 
 
+def bins(res):
+    """The drop band's kappa R ("interface" and at the particles) by depth below the built drop's circle (d / h bins of
+    0.25, force weights |V gc|), and the share of the weight and the kappa R of the drop particles
+    outside that circle (the lattice staircase's tips)."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        o = run(res)
+    x, ph, kap, kap_i, gc, rel, V, R = o["x"], o["ph"], o["kap"], o["kap_i"], o["gc"], o["rel"], o["V"], o["R"]
+    h = 2.0 / res
+    depth = (R - np.hypot(x[:, 0] - 0.5, x[:, 1] - 0.5)) / h
+    band = (ph == 1) & rel
+    g = V * np.linalg.norm(gc, axis=1)
+    print("resolution,depth_lo_over_h,depth_hi_over_h,particles,weight_share,kappa_R_interface,kappa_R_particle")
+    edges = [-1.0] + [0.25 * k for k in range(9)]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        s = band & (depth >= lo) & (depth < hi)
+        if s.sum():
+            print(f"{res},{lo},{hi},{s.sum()},{g[s].sum() / g[band].sum():.3f},{np.average(kap_i[s] * R, weights=g[s]):.3f},{np.average(kap[s] * R, weights=g[s]):.3f}")
+
+
 if __name__ == "__main__":
-    print("resolution,R_eff_over_R,G,K_particle,K_interface,K_interface_mean,force_particle,force_interface,force_interface_mean,perimeter,K_particle_band,K_interface_band")
+    if sys.argv[1:2] == ["--bins"]:
+        for res in [int(a) for a in sys.argv[2:]]:
+            bins(res)
+        sys.exit()
+    print("resolution,R_eff_over_R,G,K_particle,K_interface,K_interface_mean,force_particle,force_interface,force_interface_mean,perimeter,K_particle_band,K_interface_band,K_tangent,K_tangent_mean")
     for res in [int(a) for a in sys.argv[1:]] or [40, 60, 80, 120, 160, 240, 320]:
         run(res)

@@ -379,12 +379,8 @@ impl<const D: usize> Cpu<D> {
             shift_applied: if params.shifting() && params.density_form != 0 { vec![[0.0; D]; n] } else { Vec::new() },
             dsig_shift: if params.shifting() && params.density_form != 0 { vec![0.0; n] } else { Vec::new() },
             kappa: if st_on { vec![0.0; n] } else { Vec::new() },
-            cfrac: if st_on && params.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0 {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            },
-            depth_table: if st_on && params.st_curvature & Params::CURV_INTERFACE != 0 {
+            cfrac: if params.curvature_scratch() { vec![0.0; n] } else { Vec::new() },
+            depth_table: if params.curvature_depth_table() {
                 kernel::plane_depth_table(D, kernel::DEPTH_TABLE_LEN)
             } else {
                 Vec::new()
@@ -453,7 +449,7 @@ impl<const D: usize> Cpu<D> {
             self.kappa.resize(n, 0.0);
             // by the scene's flags, not by emptiness: a backend holding no particle (an MPI
             // rank's slab) has an empty cfrac that must grow again
-            if self.p.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0 {
+            if self.p.curvature_scratch() {
                 self.cfrac.resize(n, 0.0);
             }
         }
@@ -840,7 +836,7 @@ impl<const D: usize> Cpu<D> {
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
         let (pterm, gradc, phase) = (&self.pterm, &self.gradc, &self.phase);
-        let (cfrac, table) = (&self.cfrac, &self.depth_table);
+        let table = &self.depth_table;
         let inv_h = 1.0 / p.h;
         let eps2 = p.st_eps * p.st_eps;
         let interface = p.st_curvature & Params::CURV_INTERFACE != 0;
@@ -859,10 +855,10 @@ impl<const D: usize> Cpu<D> {
                 None
             }
         };
-        self.kappa.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, kap)| {
+        // particle i's curvature; `share`: its kernel share of the other phase (CURV_INTERFACE)
+        let kappa_of = |i: usize, share: f32| -> f32 {
             let Some(ni) = unit(&gradc[i]) else {
-                *kap = 0.0;
-                return;
+                return 0.0;
             };
             let (mut num, mut den) = (0.0f32, 0.0f32);
             view.visit(i, |j, r, r2, s| {
@@ -890,21 +886,30 @@ impl<const D: usize> Cpu<D> {
                 };
             });
             let k = if den != 0.0 { dfac * num / den } else { 0.0 };
-            *kap = if k != 0.0 && interface {
+            if k != 0.0 && interface {
                 // the curvature of the interface, not of the level set through the particle: a
                 // particle d inside its phase sees kappa = (D-1)/(R -+ d) on a circle / sphere
                 // of radius R, so kappa_interface = kappa / (1 + d kappa / (D - 1))
-                let d = p.h * kernel::depth_of(table, cfrac[i]);
+                let d = p.h * kernel::depth_of(table, share);
                 let q = 1.0 + d * k / (D as f32 - 1.0);
                 if q > 0.25 {
-                    k / q
-                } else {
-                    k
+                    return k / q;
                 }
-            } else {
-                k
-            };
-        });
+            }
+            k
+        };
+        if p.st_curvature & Params::CURV_MEAN != 0 {
+            // the raw curvature replaces the particle's own share, read first (as the CUDA
+            // kernel does); curvature_mean then writes kappa
+            self.cfrac.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, c)| *c = kappa_of(i, *c));
+        } else {
+            let cfrac = &self.cfrac;
+            self.kappa
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(i, kap)| *kap = kappa_of(i, if interface { cfrac[i] } else { 0.0 }));
+        }
         self.counters.surface_tension += t0.elapsed();
     }
 
@@ -915,17 +920,17 @@ impl<const D: usize> Cpu<D> {
     /// per-particle estimate carries a noise at the particle scale that grows with the
     /// exposure of the particle to the other phase, as its colour gradient does, so their
     /// product overestimates the force; the mean decorrelates them (docs/validation.md, "The
-    /// curvature's noise"). The raw curvatures go to `cfrac`, whose shares (if any) the
-    /// curvature pass has used (the CUDA backend does the same in its buffers).
+    /// curvature's noise"). It reads the raw curvatures the curvature pass left in `cfrac` in
+    /// place of the shares it had used (the CUDA backend does the same in its buffers).
     fn curvature_mean(&mut self) {
         let t0 = Instant::now();
-        self.cfrac.copy_from_slice(&self.kappa);
         let view = View { p: &self.p, x: &self.x, start: &self.cell_start };
         let p = &self.p;
         let (pterm, phase, raw) = (&self.pterm, &self.phase, &self.cfrac);
         let inv_h = 1.0 / p.h;
         self.kappa.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, kap)| {
             if raw[i] == 0.0 {
+                *kap = 0.0;
                 return;
             }
             let (mut num, mut den) = (0.0f32, 0.0f32);

@@ -478,10 +478,10 @@ pub fn device_bytes(p: &Params, n: usize, dim: usize) -> (u64, u64) {
     }
     if p.st_coef > 0.0 {
         words += n * (d + 1); // colour gradient, curvature
-        if p.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0 {
+        if p.curvature_scratch() {
             words += n; // kernel shares / raw curvatures
         }
-        if p.st_curvature & Params::CURV_INTERFACE != 0 {
+        if p.curvature_depth_table() {
             words += crate::physics::kernel::DEPTH_TABLE_LEN as u64; // depth table
         }
     }
@@ -560,9 +560,6 @@ fn alloc_buffers(
     per_particle: usize,
 ) -> Result<Buffers> {
     let ncells = params.ncell_total as usize + 1;
-    let st = params.st_coef > 0.0;
-    let interface = st && params.st_curvature & Params::CURV_INTERFACE != 0;
-    let shares = st && params.st_curvature & (Params::CURV_INTERFACE | Params::CURV_MEAN) != 0;
     let a = |len: usize, what: &str| alloc::<f32>(stream, len, free0, per_particle, what);
     let au = |len: usize, what: &str| alloc::<u32>(stream, len, free0, per_particle, what);
     let three = |what: &str| -> Result<[CudaSlice<f32>; 3]> {
@@ -580,8 +577,12 @@ fn alloc_buffers(
         phase: if params.nphase > 1 { Some([au(n, "phase ids")?, au(n, "phase ids")?]) } else { None },
         gradc: if params.st_coef > 0.0 { Some(three("colour gradient")?) } else { None },
         kappa: if params.st_coef > 0.0 { Some(a(n, "curvature")?) } else { None },
-        cfrac: if shares { Some(a(n, "kernel shares of the other phase / raw curvatures")?) } else { None },
-        depth: if interface {
+        cfrac: if params.curvature_scratch() {
+            Some(a(n, "kernel shares of the other phase / raw curvatures")?)
+        } else {
+            None
+        },
+        depth: if params.curvature_depth_table() {
             let table = crate::physics::kernel::plane_depth_table(dim, crate::physics::kernel::DEPTH_TABLE_LEN);
             Some(stream.clone_htod(&table).map_err(|e| drv(e, "uploading the depth table"))?)
         } else {
